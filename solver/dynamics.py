@@ -118,7 +118,7 @@ def chain_transform(skel: Skeleton, q, base: int, tip: int):
     return T
 
 
-def inverse_dynamics(skel: Skeleton, q, qd, qdd, external=None, gravity=GRAVITY):
+def inverse_dynamics(skel: Skeleton, q, qd, qdd, external=None, gravity=GRAVITY, contact_link=None):
     """Recursive Newton-Euler inverse dynamics, O(n).
 
     ``external``: optional dict ``link index -> (F, M_O)``, an external force on that link and its
@@ -128,6 +128,11 @@ def inverse_dynamics(skel: Skeleton, q, qd, qdd, external=None, gravity=GRAVITY)
     revolute), and the wrench the world must supply at the root for this motion (force, moment about
     the world origin).  With a floating base, ``tau[:6] == 0`` exactly when the external wrenches equal
     that root wrench.
+
+    ``contact_link``: if given, the root wrench is supplied by the ground *through that link* (single
+    support): the returned ``tau`` is the inverse dynamics with that external wrench applied to the link
+    (``tau[:6]`` vanishes identically; joint torques on the path from the root to the link change by
+    ``-J^T w``), and ``(F_root, M_root_O)`` is then the ground reaction wrench.
     """
     n = skel.nq
     g = ca.DM(gravity)
@@ -179,6 +184,14 @@ def inverse_dynamics(skel: Skeleton, q, qd, qdd, external=None, gravity=GRAVITY)
     roots = [i for i, L in enumerate(skel.links) if L.parent < 0]
     F_root = sum((F[i] for i in roots), ca.DM.zeros(3))
     M_root = sum((N[i] + ca.cross(p[i], F[i]) for i in roots), ca.DM.zeros(3))
+    if contact_link is not None:
+        i = contact_link
+        while i >= 0:  # ancestors of the contact link: subtract z_j . (moment of the wrench about p_j)
+            if skel.links[i].kind == "revolute":
+                tau[i] = tau[i] - ca.dot(z[i], M_root - ca.cross(p[i], F_root))
+            else:
+                tau[i] = tau[i] - ca.dot(z[i], F_root)
+            i = skel.links[i].parent
     return ca.vertcat(*tau), F_root, M_root
 
 

@@ -287,9 +287,13 @@ def build_skeleton(model: str = "lower26", height_m: float = 1.75, mass_kg: floa
     lim["pelvis_ty"] = (0.3 * H, 0.8 * H)
     lim["pelvis_tz"] = (-0.3 * H, 0.3 * H)
 
+    # de Leva's fractions add up to 0.9999 (female) / 1.0000 (male): renormalize so mass is conserved
+    frac_sum = sum(T[n][1] for n in ("head", "upt", "mpt", "lpt")) + 2 * sum(
+        T[n][1] for n in ("upper_arm", "forearm", "hand", "thigh", "shank", "foot"))
+
     def seg(name):
         L, mf, cf, rs, rt, rl = T[name]
-        return L * k, mf * M, cf, rs, rt, rl
+        return L * k, mf / frac_sum * M, cf, rs, rt, rl
 
     b = _Builder()
     P = [("pelvis_tx", "prismatic", EX), ("pelvis_ty", "prismatic", EY), ("pelvis_tz", "prismatic", EZ),
@@ -364,8 +368,17 @@ def build_skeleton(model: str = "lower26", height_m: float = 1.75, mass_kg: floa
         neck_u = b.group(neck_m, [0, seg_len, 0], spine("neck_upper"), lim)
         head = b.group(neck_u, [0, seg_len, 0], [("head_extension", "revolute", EZ),
                                                   ("head_bending", "revolute", EX)], lim)
+        # de Leva's head includes the neck: give each cervical link 6 % of it (a 5 cm-radius cylinder),
+        # keep the whole head+neck COM where the table puts it.  With mass on every cervical link the
+        # mass matrix stays positive definite despite 11 DOF carrying the head.
+        m_c, r_c = 0.06 * m_h, 0.05 * k
+        I_c = m_c * np.array([(3 * r_c ** 2 + seg_len ** 2) / 12, r_c ** 2 / 2, (3 * r_c ** 2 + seg_len ** 2) / 12])
+        for lnk, nm in ((neck_l, "neck_lower"), (neck_m, "neck_mid"), (neck_u, "neck_upper")):
+            b.attach(lnk, nm, m_c, [0, 0.5 * seg_len, 0], I_c, seg_len, tip=[0, seg_len, 0])
         y0 = 3 * seg_len
-        b.attach(head, "head", m_h, [0, L_h * (1 - c_h) - y0, 0], _limb_inertia(m_h, L_h, *r_h), L_h - y0,
+        m_head = m_h - 3 * m_c
+        y_head = (m_h * L_h * (1 - c_h) - m_c * seg_len * (0.5 + 1.5 + 2.5)) / m_head - y0
+        b.attach(head, "head", m_head, [0, y_head, 0], _limb_inertia(m_head, L_h, *r_h), L_h - y0,
                  tip=[0, L_h - y0, 0])
     else:
         b.attach(thorax, "head", m_h, [0, L_h * (1 - c_h), 0], _limb_inertia(m_h, L_h, *r_h), L_h,

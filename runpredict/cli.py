@@ -1,0 +1,123 @@
+"""``runpredict`` command line: ``solve`` a running step, ``plot`` the paper's figures from results.
+
+Exit codes of ``solve``: 0 solved, 2 invalid input (the message names the field and its range),
+3 the solver did not converge (the result is still written, marked as failed).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from pydantic import ValidationError
+
+EXIT_OK, EXIT_INVALID, EXIT_NOT_CONVERGED = 0, 2, 3
+
+
+def _problem_from_args(a):
+    from solver.problem import RunningProblem, SolverOptions
+
+    fields = {k: getattr(a, k) for k in ("model", "height_m", "mass_kg", "sex", "speed_mps", "backpack_kg",
+                                          "level", "step_length_m", "flight_time_s") if getattr(a, k) is not None}
+    if a.arm_swing:
+        fields["arm_swing"] = True
+    opts = {k: getattr(a, k) for k in ("n_samples", "n_ctrl_support", "n_ctrl_flight", "max_iter",
+                                        "max_wall_time_s") if getattr(a, k) is not None}
+    if opts:
+        fields["options"] = SolverOptions(**opts)
+    if a.preset:
+        return RunningProblem.preset(a.preset, **fields)
+    return RunningProblem(**fields)
+
+
+def _format_validation(e: ValidationError) -> str:
+    lines = []
+    for err in e.errors():
+        loc = ".".join(str(x) for x in err["loc"]) or "request"
+        msg = err["msg"]
+        ctx = err.get("ctx") or {}
+        bounds = ", ".join(f"{k} {v}" for k, v in ctx.items() if k in ("ge", "gt", "le", "lt"))
+        lines.append(f"invalid {loc}: {msg}" + (f" (allowed: {bounds})" if bounds else "")
+                     + (f"; got {err['input']!r}" if "input" in err and not isinstance(err["input"], dict) else ""))
+    return "\n".join(lines)
+
+
+def cmd_solve(a) -> int:
+    from solver.gait import GaitError
+    from solver.solve import solve
+
+    try:
+        problem = _problem_from_args(a)
+    except ValidationError as e:
+        print(_format_validation(e), file=sys.stderr)
+        return EXIT_INVALID
+    except (GaitError, KeyError, ValueError) as e:
+        print(f"invalid input: {e}", file=sys.stderr)
+        return EXIT_INVALID
+    t = problem.timing()
+    print(f"runpredict: {problem.model}, {problem.speed_mps} m/s, step {t.step_length_m:.3f} m, "
+          f"support {t.support_time_s:.3f} s, flight {t.flight_time_s:.3f} s, backpack {problem.backpack_kg} kg",
+          file=sys.stderr)
+
+    def progress(p):
+        print(f"iter {p.iteration:4d}  f {p.objective:.6e}  inf_pr {p.inf_pr:.2e}  inf_du {p.inf_du:.2e}  "
+              f"{p.elapsed_s:7.1f} s", file=sys.stderr, flush=True)
+        return False
+
+    warm = json.load(open(a.warm_start)) if a.warm_start else None
+    sol = solve(problem, progress=progress, warm_start=warm)
+    with open(a.out, "w") as f:
+        json.dump(sol.to_dict(), f)
+    s, c = sol.data["solver"], sol.data["checks"]
+    print(json.dumps({"success": s["success"], "status": s["status"], "iterations": s["iterations"],
+                      "objective": s["objective"], "max_constraint_violation": s["max_constraint_violation"],
+                      "build_time_s": round(s["build_time_s"], 2), "solve_time_s": round(s["solve_time_s"], 2),
+                      "peak_vertical_grf_bw": round(c["peak_vertical_grf_bw"], 3),
+                      "vertical_impulse_ratio": round(c["vertical_impulse_ratio"], 5),
+                      "peak_joint_torque_nm_per_kg": round(c["peak_joint_torque_nm_per_kg"], 2),
+                      "out": a.out}, indent=2))
+    return EXIT_OK if sol.success else EXIT_NOT_CONVERGED
+
+
+def cmd_plot(a) -> int:
+    from runpredict.plots import plot_results
+
+    results = [json.load(open(p)) for p in a.results]
+    for path in plot_results(results, a.out_dir):
+        print(path)
+    return EXIT_OK
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="runpredict", description=__doc__)
+    sub = p.add_subparsers(dest="cmd", required=True)
+    s = sub.add_parser("solve", help="solve one periodic running step")
+    s.add_argument("--preset", choices=["paper-normal", "paper-backpack", "paper-fullbody"])
+    s.add_argument("--model", choices=["lower26", "full55"])
+    s.add_argument("--height-m", dest="height_m", type=float)
+    s.add_argument("--mass-kg", dest="mass_kg", type=float)
+    s.add_argument("--sex", choices=["male", "female"])
+    s.add_argument("--speed-mps", dest="speed_mps", type=float)
+    s.add_argument("--backpack-kg", dest="backpack_kg", type=float)
+    s.add_argument("--level", type=float)
+    s.add_argument("--step-length-m", dest="step_length_m", type=float)
+    s.add_argument("--flight-time-s", dest="flight_time_s", type=float)
+    s.add_argument("--arm-swing", dest="arm_swing", action="store_true")
+    s.add_argument("--n-samples", dest="n_samples", type=int)
+    s.add_argument("--n-ctrl-support", dest="n_ctrl_support", type=int)
+    s.add_argument("--n-ctrl-flight", dest="n_ctrl_flight", type=int)
+    s.add_argument("--max-iter", dest="max_iter", type=int)
+    s.add_argument("--max-wall-time-s", dest="max_wall_time_s", type=float)
+    s.add_argument("--warm-start", dest="warm_start", help="an earlier result JSON to start from")
+    s.add_argument("--out", "-o", default="result.json")
+    s.set_defaults(func=cmd_solve)
+    pl = sub.add_parser("plot", help="PNG plots of the paper's figures from result files")
+    pl.add_argument("results", nargs="+", help="result JSON files (first = reference, e.g. normal, then backpack)")
+    pl.add_argument("--out-dir", default="plots")
+    pl.set_defaults(func=cmd_plot)
+    a = p.parse_args(argv)
+    return a.func(a)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

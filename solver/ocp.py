@@ -1,0 +1,439 @@
+"""Transcription of one periodic, symmetric running step into an NLP (paper eqs. 22-27).
+
+The step runs from right-foot strike (t = 0) to left-foot strike (t = T): a right support phase of
+duration ``t_s`` and a flight phase of duration ``t_f`` (``T = t_s + t_f``, from :mod:`solver.gait`).
+
+Design vector (all blocks concatenated column-major, in this order)
+    ``Ps``  (nj + 1) x ns   support-phase control points: the nj joint DOFs (``dof_names[6:]``) and
+                            the stance foot's pitch ``alpha`` on the rolling sole (:mod:`solver.contact`)
+    ``Pf``  (3 + nj) x nf   flight-phase control points: pelvis_tilt/_list/_rotation and the nj joints
+    ``prm`` 3               stance-foot placement: ``u_ref`` (fore-aft), ``z0`` (lateral), heading ``psi0``
+Each row of ``Ps``/``Pf`` is a clamped cubic B-spline (eqs. 1-6) in the phase's normalized time; the
+convex-hull property of B-splines makes the joint-limit bounds on the control points hold for the
+whole profile, not only at nodes.
+
+Where the global DOFs come from (so that no constraint over-determines the splines)
+    *Support*: the tree is effectively rooted at the stance foot.  The foot rolls without slip on its
+    sole (pitch ``alpha``, roll 0, heading ``psi0``), so its pose is a closed-form function of
+    ``alpha``; the pelvis pose follows by inverting the stance leg's chain, and its rates by
+    algorithmic differentiation.  Contact (foot fixed where it landed, zero velocity of the contact
+    point, eq. 24) holds by construction at every instant, with no equality constraints.  The ground
+    reaction wrench is then *exactly* the root wrench of the inverse dynamics (eqs. 16-21), so the
+    global DOFs' generalized forces vanish identically; the ZMP/CoP (eqs. 20, 25) and yaw moment
+    (eqs. 26-27) follow from it.
+    *Flight*: the COM moves on the ballistic parabola fixed by the take-off state, so the pelvis
+    translation is ``c(t) - COM_offset(orientation, joints)`` in closed form and the three
+    translational equations of motion hold identically at every instant.  Only the three rotational
+    ones (angular momentum conserved) are equality constraints, at every flight node.
+    Consequently the vertical impulse over the step equals body weight x step time exactly.
+
+Constraint count (lower26, defaults: nj = 20, ns = 10, nf = 8, 51 samples of which ~13 in flight)
+    free: 21*10 + 23*8 + 3 = 397 variables.  Equalities: take-off continuity C2 of 20 joints (60)
+    and of the 3 pelvis angles (9), zero GRF at take-off (3), periodic-symmetric end state q and qd
+    (2 x 26 = 52), pelvis_tx(0) = 0 (1), rotational flight dynamics 3 x ~14 nodes (~42): ~167 < 397.
+    Inequalities at every node: unilateral normal force, friction pyramid, CoP band, yaw moment,
+    ground clearance of every foot point.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from . import bspline
+from .contact import ALPHA_REF, Sole
+from .dynamics import center_of_mass, chain_transform, inverse_dynamics, link_poses, time_derivatives
+from .model import GRAVITY, Skeleton, build_skeleton
+from .problem import RunningProblem
+
+ALPHA_BOUNDS = (-1.2, 0.6)   # foot pitch on the sole: pivot on the ball (heel up) .. heel strike
+
+
+def _ry(a):
+    c, s = ca.cos(a), ca.sin(a)
+    return ca.vertcat(ca.horzcat(c, 0, s), ca.horzcat(0, 1, 0), ca.horzcat(-s, 0, c))
+
+
+def _rz(a):
+    c, s = ca.cos(a), ca.sin(a)
+    return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
+
+
+def pelvis_euler(R):
+    """(tilt, list, rotation) of R = Rz(tilt) Rx(list) Ry(rotation) (the pelvis rows' order)."""
+    return ca.vertcat(ca.atan2(-R[0, 1], R[1, 1]), ca.asin(R[2, 1]), ca.atan2(-R[2, 0], R[2, 2]))
+
+
+@dataclass
+class Grid:
+    T: float
+    t_s: float
+    t_f: float
+    t: np.ndarray           # output samples (uniform, both ends)
+    t_sup: np.ndarray       # support nodes (samples <= t_s, plus t_s)
+    t_fl: np.ndarray        # flight nodes (t_s, then samples > t_s)
+    sample_in_support: np.ndarray  # bool per sample
+
+
+def make_grid(T: float, t_s: float, n: int) -> Grid:
+    t = np.linspace(0.0, T, n)
+    eps = 1e-9 * T
+    sup = t[t <= t_s + eps]
+    t_sup = sup if abs(sup[-1] - t_s) <= eps else np.append(sup, t_s)
+    t_sup[-1] = t_s
+    t_fl = np.concatenate([[t_s], t[t > t_s + eps]])
+    return Grid(T, t_s, T - t_s, t, t_sup, t_fl, t <= t_s + eps)
+
+
+def _trapezoid_weights(t):
+    w = np.zeros(len(t))
+    d = np.diff(t)
+    w[:-1] += d / 2
+    w[1:] += d / 2
+    return w
+
+
+class Transcription:
+    """Builds the NLP of a :class:`RunningProblem` (the data the CasADi graph is built from)."""
+
+    def __init__(self, problem: RunningProblem):
+        self.problem = problem
+        o = problem.options
+        self.sk = sk = build_skeleton(problem.model, problem.height_m, problem.mass_kg, problem.sex,
+                                      problem.backpack_kg)
+        self.timing = problem.timing()
+        self.grid = make_grid(self.timing.step_time_s, self.timing.support_time_s, o.n_samples)
+        self.nq, self.nj = sk.nq, sk.nq - 6
+        self.ns, self.nf = o.n_ctrl_support, o.n_ctrl_flight
+        self.weight = sk.total_mass * 9.81
+        self.knots_s = bspline.clamped_knots(self.ns)
+        self.knots_f = bspline.clamped_knots(self.nf)
+        self.foot_r, self.foot_l = sk.feet["right"], sk.feet["left"]
+        self.sole = Sole(self.foot_r.ankle_height, self.foot_r.heel_x, self.foot_r.ball_x)
+        self._build_node_functions()
+
+    # ---------------------------------------------------------------------------------------------
+    def _foot_points(self, foot):
+        """Ground-clearance points of a foot: heel and ball (medial, lateral) on the sole, toe tip."""
+        hx, hy, _ = self.sole.contact_numeric(ALPHA_REF)
+        bx, by, _ = self.sole.contact_numeric(-ALPHA_REF)
+        pts = []
+        for x, y, w in ((hx, hy, foot.half_width_heel), (bx, by, foot.half_width_ball)):
+            for zz in (-w, w):
+                pts.append((foot.link, (foot.X_link_seg @ np.array([x, y, zz, 1.0]))[:3]))
+        pts.append((foot.toes_link, (foot.X_toes_link_seg @ np.append(foot.toe_tip, 1.0))[:3]))
+        return pts
+
+    def _heights(self, q, points):
+        Rs, ps = link_poses(self.sk, q)
+        return ca.vertcat(*[(ps[l] + ca.mtimes(Rs[l], ca.DM(p)))[1] for l, p in points])
+
+    def _build_node_functions(self):
+        sk, nj, W = self.sk, self.nj, self.weight
+        o = self.problem.options
+        qj, qdj, qddj = ca.SX.sym("qj", nj), ca.SX.sym("qdj", nj), ca.SX.sym("qddj", nj)
+        a3 = ca.SX.sym("alpha", 3)
+        prm = ca.SX.sym("prm", 3)
+        alpha, u_ref, z0, psi0 = a3[0], prm[0], prm[1], prm[2]
+
+        # ---- support: pelvis pose from the rolling stance foot and the inverted stance-leg chain
+        cx, cy, s = self.sole.contact(alpha)
+        Rf = ca.mtimes(_ry(psi0), _rz(alpha))
+        contact_w = ca.vertcat(u_ref, 0, z0) + ca.mtimes(_ry(psi0), ca.vertcat(-s, 0, 0))
+        p_f = contact_w - ca.mtimes(Rf, ca.vertcat(cx, cy, 0))
+        X_w_seg = ca.vertcat(ca.horzcat(Rf, p_f), ca.DM([[0, 0, 0, 1]]))
+        E = self.foot_r.X_link_seg
+        X_w_ankle = ca.mtimes(X_w_seg, ca.DM(np.linalg.inv(E)))
+        q_chain = ca.vertcat(ca.DM.zeros(6), qj)
+        C = chain_transform(sk, q_chain, 5, self.foot_r.link)
+        Rc, pc = C[:3, :3], C[:3, 3]
+        X_ankle_p5 = ca.vertcat(ca.horzcat(Rc.T, -ca.mtimes(Rc.T, pc)), ca.DM([[0, 0, 0, 1]]))
+        X_w_p5 = ca.mtimes(X_w_ankle, X_ankle_p5)
+        E5 = next(sg.X_link_seg for sg in sk.segments if sg.name == "pelvis")
+        R_pelvis = ca.mtimes(X_w_p5[:3, :3], ca.DM(E5[:3, :3]))
+        q_pel = ca.vertcat(X_w_p5[:3, 3], pelvis_euler(R_pelvis))
+        x = ca.vertcat(alpha, qj)
+        xd = ca.vertcat(a3[1], qdj)
+        xdd = ca.vertcat(a3[2], qddj)
+        qd_pel, qdd_pel = time_derivatives(q_pel, x, xd, xdd)
+        q = ca.vertcat(q_pel, qj)
+        qd = ca.vertcat(qd_pel, qdj)
+        qdd = ca.vertcat(qdd_pel, qddj)
+        tau, F, M = inverse_dynamics(sk, q, qd, qdd, contact_link=self.foot_r.link)
+        Fh, Mh = F / W, M / W                    # body weights, body weights x metres
+        ch = ca.vertcat(contact_w[0], contact_w[2])
+        pF = ca.vertcat(Mh[2] - ch[0] * Fh[1], -Mh[0] - ch[1] * Fh[1])   # (CoP - contact) * Fy
+        e_h = ca.vertcat(ca.cos(psi0), -ca.sin(psi0))
+        e_l = ca.vertcat(ca.sin(psi0), ca.cos(psi0))
+        a_h, a_l = ca.dot(pF, e_h), ca.dot(pF, e_l)
+        yawF = Mh[1] * Fh[1] + Mh[0] * Fh[0] + Mh[2] * Fh[2]           # free yaw moment x Fy
+        mu, band = o.friction_mu, o.cop_band_m
+        wl = 0.5 * (self.foot_r.half_width_heel + self.foot_r.half_width_ball)
+        cy_ = o.yaw_moment_per_newton_m
+        g_contact = ca.vertcat(Fh[1], mu * Fh[1] - Fh[0], mu * Fh[1] + Fh[0], mu * Fh[1] - Fh[2],
+                               mu * Fh[1] + Fh[2], band * Fh[1] - a_h, band * Fh[1] + a_h,
+                               wl * Fh[1] - a_l, wl * Fh[1] + a_l,
+                               cy_ * Fh[1] ** 2 - yawF, cy_ * Fh[1] ** 2 + yawF)
+        pts_l = self._foot_points(self.foot_l)
+        pts_r_toe = self._foot_points(self.foot_r)[-1:]
+        heights = self._heights(q, pts_l + pts_r_toe)
+        com = center_of_mass(sk, q)
+        com_d, _ = time_derivatives(com, ca.vertcat(x, prm), ca.vertcat(xd, ca.DM.zeros(3)),
+                                    ca.vertcat(xdd, ca.DM.zeros(3)))
+        self.n_g_contact = g_contact.numel()
+        opts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"], "verbose": False}} if o.jit else {}
+        self.f_sup = ca.Function(
+            "support_node", [qj, qdj, qddj, a3, prm],
+            [q, qd, qdd, tau[6:], F, M, g_contact, heights, com, com_d, contact_w],
+            ["qj", "qdj", "qddj", "alpha", "prm"],
+            ["q", "qd", "qdd", "tau", "grf", "m_o", "g_contact", "heights", "com", "com_d", "contact"],
+            opts)
+
+        # ---- flight: ballistic COM, pelvis translation in closed form
+        th, thd, thdd = ca.SX.sym("th", 3), ca.SX.sym("thd", 3), ca.SX.sym("thdd", 3)
+        c_to, v_to, tt = ca.SX.sym("c_to", 3), ca.SX.sym("v_to", 3), ca.SX.sym("tt")
+        q0 = ca.vertcat(ca.DM.zeros(3), th, qj)
+        off = center_of_mass(sk, q0)          # COM of the body with the pelvis origin at 0
+        xf, xfd, xfdd = ca.vertcat(th, qj), ca.vertcat(thd, qdj), ca.vertcat(thdd, qddj)
+        off_d, off_dd = time_derivatives(off, xf, xfd, xfdd)
+        g = ca.DM(GRAVITY)
+        p = c_to + v_to * tt + 0.5 * g * tt ** 2 - off
+        pd = v_to + g * tt - off_d
+        pdd = g - off_dd
+        qf, qdf, qddf = ca.vertcat(p, th, qj), ca.vertcat(pd, thd, qdj), ca.vertcat(pdd, thdd, qddj)
+        tau_f, F_f, M_f = inverse_dynamics(sk, qf, qdf, qddf)
+        heights_f = self._heights(qf, self._foot_points(self.foot_r) + pts_l)
+        self.f_fl = ca.Function(
+            "flight_node", [th, thd, thdd, qj, qdj, qddj, c_to, v_to, tt],
+            [qf, qdf, qddf, tau_f[6:], tau_f[3:6] / W, heights_f, F_f, M_f],
+            ["th", "thd", "thdd", "qj", "qdj", "qddj", "c_to", "v_to", "tt"],
+            ["q", "qd", "qdd", "tau", "rot_residual", "heights", "grf", "m_o"], opts)
+
+    # ---------------------------------------------------------------------------------------------
+    def sizes(self):
+        nj = self.nj
+        return (nj + 1) * self.ns, (3 + nj) * self.nf, 3
+
+    def unpack(self, X):
+        a, b, c = self.sizes()
+        Ps = ca.reshape(X[:a], self.nj + 1, self.ns)
+        Pf = ca.reshape(X[a:a + b], 3 + self.nj, self.nf)
+        return Ps, Pf, X[a + b:a + b + c]
+
+    def pack(self, Ps, Pf, prm):
+        return np.concatenate([np.asarray(Ps).ravel(order="F"), np.asarray(Pf).ravel(order="F"),
+                               np.asarray(prm).ravel()])
+
+    def phase_values(self, Ps, Pf, t_sup=None, t_fl=None):
+        """Values and time derivatives of the splines at support/flight times (MX or DM)."""
+        gr = self.grid
+        t_sup = gr.t_sup if t_sup is None else t_sup
+        t_fl = gr.t_fl if t_fl is None else t_fl
+        ss, sf = t_sup / gr.t_s, (t_fl - gr.t_s) / gr.t_f
+        S = [ca.mtimes(Ps, ca.DM(bspline.basis_matrix(self.knots_s, ss, d).T)) / gr.t_s ** d for d in range(3)]
+        Fv = [ca.mtimes(Pf, ca.DM(bspline.basis_matrix(self.knots_f, sf, d).T)) / gr.t_f ** d for d in range(3)]
+        return S, Fv
+
+    def evaluate(self, X, t_sup=None, t_fl=None):
+        """Node-function outputs over support and flight nodes for design vector X (MX or DM)."""
+        gr = self.grid
+        t_sup = gr.t_sup if t_sup is None else t_sup
+        t_fl = gr.t_fl if t_fl is None else t_fl
+        Ps, Pf, prm = self.unpack(X)
+        S, Fv = self.phase_values(Ps, Pf, t_sup, t_fl)
+        nj, Ks, Kf = self.nj, len(t_sup), len(t_fl)
+        sup = self.f_sup.map(Ks)(S[0][:nj, :], S[1][:nj, :], S[2][:nj, :],
+                                 ca.vertcat(S[0][nj, :], S[1][nj, :], S[2][nj, :]), ca.repmat(prm, 1, Ks))
+        sup = dict(zip(self.f_sup.name_out(), sup))
+        # take-off state from the support side at t_s (exactly, not from the last node of a fine grid)
+        to = self.f_sup(*[v[:, -1] for v in self._phase_end(Ps)], prm)
+        to = dict(zip(self.f_sup.name_out(), to))
+        fl = self.f_fl.map(Kf)(Fv[0][:3, :], Fv[1][:3, :], Fv[2][:3, :], Fv[0][3:, :], Fv[1][3:, :],
+                               Fv[2][3:, :], ca.repmat(to["com"], 1, Kf), ca.repmat(to["com_d"], 1, Kf),
+                               ca.DM(t_fl - gr.t_s).T)
+        fl = dict(zip(self.f_fl.name_out(), fl))
+        return sup, fl, to
+
+    def _phase_end(self, Ps):
+        nj = self.nj
+        B = [ca.DM(bspline.basis_matrix(self.knots_s, [1.0], d).T) / self.grid.t_s ** d for d in range(3)]
+        V = [ca.mtimes(Ps, b) for b in B]
+        return V[0][:nj], V[1][:nj], V[2][:nj], ca.vertcat(V[0][nj], V[1][nj], V[2][nj])
+
+    # ---------------------------------------------------------------------------------------------
+    def lifted_sizes(self):
+        Ks, Kf = len(self.grid.t_sup), len(self.grid.t_fl)
+        return (3 * self.nj + 3) * Ks, (9 + 3 * self.nj) * Kf, 6
+
+    def lift(self, x_design: np.ndarray) -> np.ndarray:
+        """Full NLP vector (design + lifted node values) consistent with a design vector."""
+        X = ca.DM(x_design)
+        Ps, Pf, prm = self.unpack(X)
+        S, Fv = self.phase_values(Ps, Pf)
+        nj = self.nj
+        Zs = ca.vertcat(S[0][:nj, :], S[1][:nj, :], S[2][:nj, :], S[0][nj, :], S[1][nj, :], S[2][nj, :])
+        Zf = ca.vertcat(Fv[0][:3, :], Fv[1][:3, :], Fv[2][:3, :], Fv[0][3:, :], Fv[1][3:, :], Fv[2][3:, :])
+        _, _, to = self.evaluate(X)
+        return np.concatenate([np.asarray(x_design).ravel(), np.array(ca.vec(Zs)).ravel(),
+                               np.array(ca.vec(Zf)).ravel(), np.array(ca.vertcat(to["com"], to["com_d"])).ravel()])
+
+    def build(self):
+        """Returns (nlp dict, lbx, ubx, lbg, ubg, g_names).
+
+        The NLP is *lifted*: the per-node inputs (q, qd, qdd of every node, and the take-off COM state)
+        are extra variables tied to the control points by linear equalities, so that every nonlinear
+        constraint depends on one node's variables only.  Derivatives then have block structure and
+        cost a few node-function sweeps instead of one per design variable.
+        """
+        sk, nj, gr = self.sk, self.nj, self.grid
+        nd = sum(self.sizes())
+        a, b, c = self.lifted_sizes()
+        Ks, Kf = len(gr.t_sup), len(gr.t_fl)
+        X = ca.MX.sym("X", nd + a + b + c)
+        Ps, Pf, prm = self.unpack(X[:nd])
+        Zs = ca.reshape(X[nd:nd + a], 3 * nj + 3, Ks)
+        Zf = ca.reshape(X[nd + a:nd + a + b], 9 + 3 * nj, Kf)
+        cv = X[nd + a + b:]
+        S, Fv = self.phase_values(Ps, Pf)
+        g, lbg, ubg, names = [], [], [], []
+
+        def add(expr, lo, hi, name):
+            expr = ca.vec(expr)
+            g.append(expr)
+            k = expr.numel()
+            lbg.append(np.broadcast_to(lo, k).astype(float))
+            ubg.append(np.broadcast_to(hi, k).astype(float))
+            names.extend([name] * k)
+
+        # lifting (linear)
+        add(Zs - ca.vertcat(S[0][:nj, :], S[1][:nj, :], S[2][:nj, :], S[0][nj, :], S[1][nj, :], S[2][nj, :]),
+            0.0, 0.0, "lift_support")
+        add(Zf - ca.vertcat(Fv[0][:3, :], Fv[1][:3, :], Fv[2][:3, :], Fv[0][3:, :], Fv[1][3:, :], Fv[2][3:, :]),
+            0.0, 0.0, "lift_flight")
+        sup = self.f_sup.map(Ks)(Zs[:nj, :], Zs[nj:2 * nj, :], Zs[2 * nj:3 * nj, :], Zs[3 * nj:, :],
+                                 ca.repmat(prm, 1, Ks))
+        sup = dict(zip(self.f_sup.name_out(), sup))
+        fl = self.f_fl.map(Kf)(Zf[0:3, :], Zf[3:6, :], Zf[6:9, :], Zf[9:9 + nj, :], Zf[9 + nj:9 + 2 * nj, :],
+                               Zf[9 + 2 * nj:, :], ca.repmat(cv[:3], 1, Kf), ca.repmat(cv[3:], 1, Kf),
+                               ca.DM(gr.t_fl - gr.t_s).T)
+        fl = dict(zip(self.f_fl.name_out(), fl))
+        to = {k: v[:, -1] for k, v in sup.items()}       # the last support node is take-off (t_s)
+        add(cv - ca.vertcat(to["com"], to["com_d"]), 0.0, 0.0, "takeoff_com_state")
+
+        # support: contact wrench physics and clearance (all nodes but take-off for the CoP rules)
+        add(sup["g_contact"][:, :-1], 0.0, np.inf, "contact")
+        add(sup["heights"], 0.0, np.inf, "clearance_support")
+        add(to["grf"] / self.weight, 0.0, 0.0, "takeoff_zero_grf")
+        # flight: rotational equations of motion, clearance
+        add(fl["rot_residual"], 0.0, 0.0, "flight_dynamics")
+        add(fl["heights"][:, 1:], 0.0, np.inf, "clearance_flight")
+        # take-off continuity (C2): joints from the splines, pelvis angles from the support side
+        for d in range(3):
+            add(S[d][:nj, -1] - Fv[d][3:, 0], 0.0, 0.0, f"takeoff_joint_c{d}")
+        add(to["q"][3:6] - Zf[0:3, 0], 0.0, 0.0, "takeoff_pelvis_c0")
+        add(to["qd"][3:6] - Zf[3:6, 0], 0.0, 0.0, "takeoff_pelvis_c1")
+        add(to["qdd"][3:6] - Zf[6:9, 0], 0.0, 0.0, "takeoff_pelvis_c2")
+        # periodic, left/right symmetric end state (end = mirrored start moved one step forward)
+        Mi, Ms = sk.mirror_index, sk.mirror_sign
+        q0, qd0 = sup["q"][:, 0], sup["qd"][:, 0]
+        qT, qdT = fl["q"][:, -1], fl["qd"][:, -1]
+        shift = np.zeros(self.nq)
+        shift[0] = self.timing.step_length_m
+        q0m = ca.vertcat(*[Ms[i] * q0[int(Mi[i])] for i in range(self.nq)]) + shift
+        qd0m = ca.vertcat(*[Ms[i] * qd0[int(Mi[i])] for i in range(self.nq)])
+        add(qT - q0m, 0.0, 0.0, "symmetry_q")
+        add(qdT - qd0m, 0.0, 0.0, "symmetry_qd")
+        add(q0[0], 0.0, 0.0, "origin")
+        if self.problem.arm_swing and self.problem.model == "full55":
+            self._add_arm_swing(add, sup)
+
+        # cost: integral of tau^T tau (eq. 23), in (body weight x 1 m)^2, trapezoid on the nodes
+        ws, wf = _trapezoid_weights(gr.t_sup), _trapezoid_weights(gr.t_fl)
+        Ws = self.weight
+        J = (ca.sum2(ca.sum1((sup["tau"] / Ws) ** 2) * ca.DM(ws).T)
+             + ca.sum2(ca.sum1((fl["tau"] / Ws) ** 2) * ca.DM(wf).T)) / gr.T
+
+        lbx, ubx = self._bounds()
+        inf = np.full(a + b + c, np.inf)
+        nlp = {"x": X, "f": J, "g": ca.vertcat(*g)}
+        return (nlp, np.concatenate([lbx, -inf]), np.concatenate([ubx, inf]), np.concatenate(lbg),
+                np.concatenate(ubg), names)
+
+    def _add_arm_swing(self, add, sup):
+        """The paper's full-body case fixes the elbows at the start (and, by symmetry, the end): at right
+        strike the right elbow is behind the trunk and the left one in front (counter-rotation)."""
+        sk = self.sk
+        qs = ca.MX.sym("q", self.nq)
+        Rs, ps = link_poses(sk, qs)
+        pel = next(sg for sg in sk.segments if sg.name == "pelvis")
+        rel = []
+        for side in ("r", "l"):
+            l, p = sk.anchors[f"elbow_{side}"]
+            e = ps[l] + ca.mtimes(Rs[l], ca.DM(p)) - ps[pel.link]
+            rel.append(ca.mtimes(Rs[pel.link].T, e)[0])   # fore-aft in the pelvis frame
+        f = ca.Function("elbows", [qs], [ca.vertcat(*rel)])
+        x = f(sup["q"][:, 0])
+        amp = 0.10 * self.problem.height_m
+        add(x[0], -amp - 0.02, -amp + 0.02, "elbow_start_right")
+        add(x[1], amp - 0.02, amp + 0.02, "elbow_start_left")
+
+    def _bounds(self):
+        sk, nj = self.sk, self.nj
+        lo, hi = sk.lower(), sk.upper()
+        lbs = np.tile(np.append(lo[6:], ALPHA_BOUNDS[0])[:, None], (1, self.ns))
+        ubs = np.tile(np.append(hi[6:], ALPHA_BOUNDS[1])[:, None], (1, self.ns))
+        lbf = np.tile(lo[3:][:, None], (1, self.nf))
+        ubf = np.tile(hi[3:][:, None], (1, self.nf))
+        H = self.problem.height_m
+        lbp = np.array([-2.0, 0.0, -0.35])
+        ubp = np.array([2.0, 0.25 * H, 0.35])
+        return self.pack(lbs, lbf, lbp), self.pack(ubs, ubf, ubp)
+
+    # ---------------------------------------------------------------------------------------------
+    def initial_guess(self) -> np.ndarray:
+        """A running-like guess: sagittal joint patterns after Novacheck (1998), both legs half a
+        stride apart (so the guess is already left/right symmetric), upright trunk."""
+        sk, nj, gr = self.sk, self.nj, self.grid
+        beta = gr.t_s / (2 * gr.T)      # stance fraction of the stride
+
+        def bump(p, c, w):
+            d = (p - c + 0.5) % 1.0 - 0.5
+            return np.exp(-(d / w) ** 2)
+
+        def pattern(p):
+            hip = 12.5 + 22.5 * np.cos(2 * np.pi * (p - 0.85))
+            knee = 12 + 25 * bump(p, 0.5 * beta, beta / 3) + 80 * bump(p, beta + 0.4 * (1 - beta), 0.15)
+            ankle = 3 + 12 * bump(p, 0.5 * beta, beta / 3) - 22 * bump(p, beta, 0.08)
+            return np.radians(hip), np.radians(knee), np.radians(ankle)
+
+        names = sk.dof_names
+        ts = np.linspace(0, gr.t_s, 40)
+        tf = np.linspace(gr.t_s, gr.T, 40)
+
+        def joints(t):
+            Q = np.zeros((len(t), nj))
+            for side, off in (("r", 0.0), ("l", 0.5)):
+                h, k, a = pattern(t / (2 * gr.T) + off)
+                Q[:, names.index(f"hip_flexion_{side}") - 6] = h
+                Q[:, names.index(f"knee_angle_{side}") - 6] = k
+                Q[:, names.index(f"ankle_angle_{side}") - 6] = a
+            if "elbow_flex_r" in names:
+                for side in ("r", "l"):
+                    Q[:, names.index(f"elbow_flex_{side}") - 6] = math.radians(80)
+            return Q
+
+        Qs, Qf = joints(ts), joints(tf)
+        h, k, a = pattern(ts / (2 * gr.T))
+        alpha = np.clip(h - k + a, ALPHA_BOUNDS[0] + 0.05, ALPHA_BOUNDS[1] - 0.05)
+        Ps = bspline.fit_control_points(self.knots_s, ts / gr.t_s, np.column_stack([Qs, alpha])).T
+        Pf = bspline.fit_control_points(self.knots_f, (tf - gr.t_s) / gr.t_f,
+                                        np.column_stack([np.zeros((len(tf), 3)), Qf])).T
+        lbx, ubx = self._bounds()
+        z0 = float(sk.links[sk.index("hip_flexion_r")].X_origin[2, 3])
+        x0 = np.clip(self.pack(Ps, Pf, [0.0, z0, 0.0]), lbx, ubx)
+        # place the foot so that the pelvis starts at x = 0
+        sup, _, _ = self.evaluate(ca.DM(x0))
+        x0[-3] = -float(sup["q"][0, 0])
+        return x0

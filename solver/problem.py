@@ -1,0 +1,86 @@
+"""The running problem: a frozen, validated, JSON-round-trippable description of one solve.
+
+``RunningProblem`` is plain data (it crosses process boundaries); the NLP is built from it where it is
+solved.  Ranges and why:
+
+* ``height_m`` 1.40-2.10 m and ``speed_mps`` 1.5-7 m/s: the validity box of the gait formulas
+  (:mod:`solver.gait`), adult statures and running from a slow jog to a sprint.
+* ``mass_kg`` 40-150 kg: adult body masses for which de Leva's proportional segment masses are
+  meaningful (BMI ~ 13-50 over the height range).
+* ``backpack_kg`` 0-40 kg: military and load-carriage studies go to ~40 kg; running with more is not
+  studied and the rigid-pack model stops being sensible.
+* solver options are bounded so that a request cannot ask for absurd problem sizes.
+"""
+from __future__ import annotations
+
+import json
+from typing import Literal, Optional
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from . import gait
+
+PRESETS = {
+    # The paper's three cases (Chung et al. 2007, Figs. 11-16); default subject 1.75 m, 75 kg, male.
+    "paper-normal": dict(model="lower26", speed_mps=2.0, step_length_m=0.8),
+    "paper-backpack": dict(model="lower26", speed_mps=1.8, step_length_m=0.6, backpack_kg=10.2),
+    "paper-fullbody": dict(model="full55", speed_mps=2.0, step_length_m=0.8, arm_swing=True),
+}
+
+
+class SolverOptions(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    n_samples: int = Field(51, ge=51, le=201, description="uniform samples of the step (both ends); "
+                           "every sample is a constraint node")
+    n_ctrl_support: int = Field(10, ge=5, le=30, description="B-spline control points per DOF, support phase")
+    n_ctrl_flight: int = Field(8, ge=5, le=30, description="B-spline control points per DOF, flight phase")
+    max_iter: int = Field(1500, ge=1, le=20000)
+    max_wall_time_s: float = Field(600.0, gt=0, le=7200)
+    tol: float = Field(1e-6, ge=1e-10, le=1e-2)
+    constr_viol_tol: float = Field(1e-7, ge=1e-10, le=1e-3)
+    friction_mu: float = Field(0.8, gt=0, le=2.0, description="Coulomb friction (pyramid)")
+    cop_band_m: float = Field(0.02, ge=0.0, le=0.1, description="CoP allowed this far fore/aft of the "
+                              "rolling contact line (sole compliance)")
+    yaw_moment_per_newton_m: float = Field(0.02, ge=0.0, le=0.1, description="|free yaw moment| <= this x "
+                                           "normal force (ZYM, eqs. 26-27, relaxed from exactly zero)")
+    jit: bool = Field(False, description="compile the per-node functions with the C compiler")
+
+
+class RunningProblem(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    model: Literal["lower26", "full55"] = "lower26"
+    height_m: float = Field(1.75, ge=gait.HEIGHT_RANGE_M[0], le=gait.HEIGHT_RANGE_M[1])
+    mass_kg: float = Field(75.0, ge=40.0, le=150.0)
+    sex: Literal["male", "female"] = "male"
+    speed_mps: float = Field(3.0, ge=gait.SPEED_RANGE_MPS[0], le=gait.SPEED_RANGE_MPS[1])
+    backpack_kg: float = Field(0.0, ge=0.0, le=40.0)
+    level: float = Field(0.0, ge=gait.LEVEL_RANGE[0], le=gait.LEVEL_RANGE[1],
+                         description="running expertise, eq. 28 (-0.001 poor .. 0.001 skilled)")
+    step_length_m: Optional[float] = Field(None, gt=0, description="override eq. 28")
+    flight_time_s: Optional[float] = Field(None, gt=0, description="override eq. 29")
+    arm_swing: bool = Field(False, description="full55: the paper's elbow start/end constraints")
+    options: SolverOptions = SolverOptions()
+
+    @model_validator(mode="after")
+    def _gait_is_physical(self):
+        self.timing()  # raises GaitError (a ValueError: pydantic reports it) naming field and range
+        return self
+
+    def timing(self) -> gait.GaitTiming:
+        return gait.gait_timing(self.speed_mps, self.height_m, self.level, self.step_length_m,
+                                self.flight_time_s)
+
+    @classmethod
+    def preset(cls, name: str, **overrides) -> "RunningProblem":
+        if name not in PRESETS:
+            raise KeyError(f"unknown preset {name!r}; choose one of {sorted(PRESETS)}")
+        return cls(**{**PRESETS[name], **overrides})
+
+    def to_json(self) -> str:
+        return self.model_dump_json()
+
+    @classmethod
+    def from_json(cls, text: str) -> "RunningProblem":
+        return cls.model_validate(json.loads(text))

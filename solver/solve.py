@@ -1,0 +1,295 @@
+"""``solve(problem) -> Solution``: build the NLP, run Ipopt, and always return a result that says how it went.
+
+The result JSON (:meth:`Solution.to_dict`) holds ``request, gait, solver, model, trajectory, stride,
+checks, design``.  ``design`` carries the raw B-spline control points: passing a previous result as
+``warm_start`` reuses them (refitted if the control-point counts differ).
+"""
+from __future__ import annotations
+
+import math
+import platform
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+import casadi as ca
+import numpy as np
+
+from . import bspline
+from .dynamics import center_of_mass
+from .ocp import Transcription
+from .problem import RunningProblem
+from .urdf import to_urdf
+
+__all__ = ["solve", "Solution", "Progress"]
+
+
+@dataclass(frozen=True)
+class Progress:
+    iteration: int
+    objective: float
+    inf_pr: float
+    inf_du: float
+    elapsed_s: float
+
+
+class _IterationCallback(ca.Callback):
+    """Ipopt iteration callback (casadi): reports progress; a truthy return of ``fn`` stops Ipopt."""
+
+    def __init__(self, nx, ng, fn):
+        ca.Callback.__init__(self)
+        self.nx, self.ng, self.fn = nx, ng, fn
+        self.solver = None
+        self.t0 = time.perf_counter()
+        self.iteration = 0
+        self.construct("iteration_callback", {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        n = ca.nlpsol_out(i)
+        if n == "f":
+            return ca.Sparsity.scalar()
+        if n in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.nx)
+        if n in ("g", "lam_g"):
+            return ca.Sparsity.dense(self.ng)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        inf_pr = inf_du = float("nan")
+        if self.solver is not None:
+            try:
+                it = self.solver.stats()["iterations"]
+                inf_pr, inf_du = float(it["inf_pr"][-1]), float(it["inf_du"][-1])
+            except Exception:  # stats not yet populated on the first call
+                pass
+        p = Progress(self.iteration, float(arg[1]), inf_pr, inf_du, time.perf_counter() - self.t0)
+        self.iteration += 1
+        stop = bool(self.fn(p)) if self.fn else False
+        return [1 if stop else 0]
+
+
+def _versions():
+    import pydantic
+    return {"runpredict": "0.1.0", "casadi": ca.__version__, "ipopt": "bundled with casadi",
+            "numpy": np.__version__, "pydantic": pydantic.__version__, "python": platform.python_version()}
+
+
+@dataclass
+class Solution:
+    problem: RunningProblem
+    success: bool
+    status: str
+    iterations: int
+    objective: float
+    max_constraint_violation: float
+    build_time_s: float
+    solve_time_s: float
+    data: dict = field(repr=False)
+
+    def to_dict(self) -> dict:
+        return self.data
+
+
+def _lists(a):
+    return np.asarray(a, float).tolist()
+
+
+def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]] = None,
+          warm_start: Optional[dict] = None) -> Solution:
+    """Solve one running step; never raises for a solver failure (the result carries the status)."""
+    t0 = time.perf_counter()
+    tr = Transcription(problem)
+    nlp, lbx, ubx, lbg, ubg, gnames = tr.build()
+    o = problem.options
+    cb = _IterationCallback(nlp["x"].numel(), nlp["g"].numel(), progress)
+    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+            "ipopt.max_iter": o.max_iter, "ipopt.max_wall_time": o.max_wall_time_s,
+            "ipopt.tol": o.tol, "ipopt.constr_viol_tol": o.constr_viol_tol,
+            "ipopt.linear_solver": "mumps", "iteration_callback": cb,
+            "ipopt.mu_strategy": "adaptive"}
+    solver = ca.nlpsol("running", "ipopt", nlp, opts)
+    cb.solver = solver
+    x0 = tr.lift(tr.initial_guess() if warm_start is None else _warm_vector(tr, warm_start))
+    build_time = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    solve_time = time.perf_counter() - t1
+    st = solver.stats()
+    x = np.array(sol["x"]).ravel()
+    gv = np.array(sol["g"]).ravel()
+    viol = max(float(np.max(np.maximum(lbg - gv, 0), initial=0)), float(np.max(np.maximum(gv - ubg, 0), initial=0)),
+               float(np.max(np.maximum(lbx - x, 0), initial=0)), float(np.max(np.maximum(x - ubx, 0), initial=0)))
+    worst = gnames[int(np.argmax(np.maximum(lbg - gv, 0) + np.maximum(gv - ubg, 0)))] if len(gv) else ""
+    status = st.get("return_status", "unknown")
+    finite = bool(np.all(np.isfinite(x)))
+    success = bool(st.get("success", False)) and finite
+    nd = sum(tr.sizes())
+    data = _result(tr, (x if finite else x0)[:nd], problem)
+    data["solver"] = {
+        "success": success, "status": status, "iterations": int(st.get("iter_count", cb.iteration)),
+        "objective": float(sol["f"]) if finite else None, "max_constraint_violation": viol,
+        "worst_constraint": worst, "build_time_s": build_time, "solve_time_s": solve_time,
+        "n_variables": int(len(x)), "n_constraints": int(len(gv)), "versions": _versions(),
+    }
+    return Solution(problem, success, status, data["solver"]["iterations"], data["solver"]["objective"] or math.nan,
+                    viol, build_time, solve_time, data)
+
+
+def _warm_vector(tr: Transcription, previous: dict) -> np.ndarray:
+    d = previous["design"]
+    Ps, Pf, prm = np.array(d["Ps"]), np.array(d["Pf"]), np.array(d["prm"])
+    if Ps.shape != (tr.nj + 1, tr.ns) or Pf.shape != (tr.nj + 3, tr.nf):
+        s = np.linspace(0, 1, 60)
+        Ps = bspline.fit_control_points(tr.knots_s, s, (bspline.basis_matrix(
+            bspline.clamped_knots(Ps.shape[1]), s) @ Ps.T)).T
+        Pf = bspline.fit_control_points(tr.knots_f, s, (bspline.basis_matrix(
+            bspline.clamped_knots(Pf.shape[1]), s) @ Pf.T)).T
+    lbx, ubx = tr._bounds()
+    return np.clip(tr.pack(Ps, Pf, prm), lbx, ubx)
+
+
+def _result(tr: Transcription, x: np.ndarray, problem: RunningProblem) -> dict:
+    sk, gr = tr.sk, tr.grid
+    X = ca.DM(x)
+    t = gr.t
+    in_sup = gr.sample_in_support
+    t_sup, t_fl = t[in_sup], t[~in_sup]
+    sup, fl, to = tr.evaluate(X, t_sup, t_fl if len(t_fl) else np.array([gr.T]))
+    S = {k: np.array(v) for k, v in sup.items()}
+    Fl = {k: np.array(v) for k, v in fl.items()}
+    ns_, nf_ = len(t_sup), len(t_fl)
+    W = tr.weight
+
+    def cat(key_s, key_f, rows):
+        a = S[key_s][:rows] if rows else S[key_s]
+        b = Fl[key_f][:rows, :nf_] if rows else Fl[key_f][:, :nf_]
+        return np.concatenate([a, b], axis=1).T
+
+    q, qd, qdd = cat("q", "q", None), cat("qd", "qd", None), cat("qdd", "qdd", None)
+    tau_act = cat("tau", "tau", None)
+    grf_r = np.concatenate([S["grf"], np.zeros((3, nf_))], axis=1).T
+    M_O = np.concatenate([S["m_o"], np.zeros((3, nf_))], axis=1).T
+    fy = grf_r[:, 1]
+    loaded = fy > 1e-6 * W
+    cop = np.full((len(t), 3), np.nan)
+    free = np.zeros(len(t))
+    cop[loaded, 0] = M_O[loaded, 2] / fy[loaded]
+    cop[loaded, 1] = 0.0
+    cop[loaded, 2] = -M_O[loaded, 0] / fy[loaded]
+    free[loaded] = (M_O[loaded, 1] - cop[loaded, 2] * grf_r[loaded, 0] + cop[loaded, 0] * grf_r[loaded, 2])
+    q_ = ca.SX.sym("q", sk.nq)
+    com_f = ca.Function("com", [q_], [center_of_mass(sk, q_)])
+    com = np.array(com_f.map(len(t))(q.T)).T
+    contact_r = in_sup.copy()  # the stance foot is on the ground for the whole support phase
+
+    def none_nan(a):
+        return [None if np.any(np.isnan(r)) else list(map(float, r)) for r in a]
+
+    traj = {
+        "time_s": _lists(t), "q": _lists(q), "qd": _lists(qd), "qdd": _lists(qdd), "tau": _lists(tau_act),
+        "grf_n": {"right": _lists(grf_r), "left": _lists(np.zeros_like(grf_r))},
+        "cop_m": {"right": none_nan(cop), "left": [None] * len(t)},
+        "free_moment_nm": {"right": _lists(free), "left": _lists(np.zeros_like(free))},
+        "zmp_m": none_nan(cop), "com_m": _lists(com),
+        "contact": {"right": [bool(c) for c in contact_r], "left": [False] * (len(t) - 1) + [True]},
+    }
+    data = {
+        "request": problem.model_dump(mode="json"),
+        "gait": {k: v for k, v in tr.timing.to_dict().items()},
+        "model": _model_dict(sk),
+        "trajectory": traj,
+        "stride": _stride(tr, traj),
+        "checks": _checks(tr, X, traj),
+        "design": {"Ps": _lists(np.array(tr.unpack(X)[0])), "Pf": _lists(np.array(tr.unpack(X)[1])),
+                   "prm": _lists(np.array(tr.unpack(X)[2]).ravel())},
+    }
+    return data
+
+
+def _model_dict(sk) -> dict:
+    return {
+        "name": sk.name, "dof_names": sk.dof_names, "actuated_dof_names": sk.actuated_dof_names,
+        "total_mass_kg": sk.total_mass,
+        "subject": {"height_m": sk.subject.height_m, "mass_kg": sk.subject.mass_kg, "sex": sk.subject.sex,
+                    "backpack_kg": sk.subject.backpack_kg},
+        "segments": [{"name": s.name, "link": sk.links[s.link].name, "mass_kg": s.mass, "com_m": _lists(s.com),
+                      "inertia_kgm2": _lists(s.inertia), "length_m": s.length, "pose_in_link": _lists(s.X_link_seg),
+                      "tip_m": _lists(s.tip)} for s in sk.segments],
+        "joint_limits_rad": {l.name: [l.lower, l.upper] for l in sk.links[3:]},
+        "urdf": to_urdf(sk),
+    }
+
+
+def _stride(tr, traj) -> dict:
+    """Two steps: the second is the first mirrored (left<->right, z -> -z) and moved one step forward."""
+    sk, gr = tr.sk, tr.grid
+    L = tr.timing.step_length_m
+    t = np.array(traj["time_s"])
+    q, qd, qdd = (np.array(traj[k]) for k in ("q", "qd", "qdd"))
+    tau = np.array(traj["tau"])
+    mi, ms = sk.mirror_index, sk.mirror_sign
+    ai, asg = mi[6:] - 6, ms[6:]
+    q2 = q[:, mi] * ms
+    q2[:, 0] += L
+    zflip = np.array([1.0, 1.0, -1.0])
+
+    def mir_pts(rows, shift):
+        return [None if r is None else list(np.array(r) * zflip + np.array([shift, 0, 0])) for r in rows]
+
+    grf_r = np.array(traj["grf_n"]["right"])
+    out = {
+        "time_s": list(t) + list(t[1:] + gr.T),
+        "q": q.tolist() + q2[1:].tolist(),
+        "qd": qd.tolist() + (qd[:, mi] * ms)[1:].tolist(),
+        "qdd": qdd.tolist() + (qdd[:, mi] * ms)[1:].tolist(),
+        "tau": tau.tolist() + (tau[:, ai] * asg)[1:].tolist(),
+        "grf_n": {"right": grf_r.tolist() + np.zeros_like(grf_r)[1:].tolist(),
+                  "left": np.zeros_like(grf_r).tolist() + (grf_r * zflip)[1:].tolist()},
+        "cop_m": {"right": traj["cop_m"]["right"] + [None] * (len(t) - 1),
+                  "left": [None] * len(t) + mir_pts(traj["cop_m"]["right"], L)[1:]},
+        "zmp_m": traj["zmp_m"] + mir_pts(traj["zmp_m"], L)[1:],
+        "com_m": traj["com_m"] + [list(np.array(c) * zflip + [L, 0, 0]) for c in traj["com_m"][1:]],
+        "contact": {"right": traj["contact"]["right"] + traj["contact"]["left"][1:],
+                    "left": traj["contact"]["left"] + traj["contact"]["right"][1:]},
+    }
+    return out
+
+
+def _checks(tr, X, traj) -> dict:
+    """Physics audit on a grid 10x finer than the nodes: impulse, flight dynamics, CoP band, slip."""
+    gr = tr.grid
+    W = tr.weight
+    t_sup = np.linspace(0, gr.t_s, 10 * len(gr.t_sup))
+    t_fl = np.linspace(gr.t_s, gr.T, 10 * len(gr.t_fl))
+    sup, fl, _ = tr.evaluate(X, t_sup, t_fl)
+    F = np.array(sup["grf"])
+    imp = np.trapezoid(F, t_sup, axis=1)
+    gc = np.array(sup["g_contact"])[:, :-1]
+    rot = np.array(fl["rot_residual"])
+    hs = np.array(sup["heights"])
+    hf = np.array(fl["heights"])[:, 1:]
+    tau = np.array(traj["tau"])
+    m = tr.sk.total_mass
+    return {
+        "vertical_impulse_ratio": float(imp[1] / (W * gr.T)),
+        "fore_aft_impulse_ratio": float(imp[0] / (W * gr.T)),
+        "peak_vertical_grf_bw": float(F[1].max() / W),
+        "min_vertical_grf_bw_in_support": float(F[1, :-1].min() / W),
+        "max_flight_rotational_residual_bw_m_fine_grid": float(np.abs(rot).max()),
+        "min_contact_margin_fine_grid": float(gc.min()),
+        "min_clearance_m_fine_grid": float(min(hs.min(), hf.min() if hf.size else 0.0)),
+        "peak_joint_torque_nm_per_kg": float(np.abs(tau).max() / m),
+        "fine_grid_factor": 10,
+    }

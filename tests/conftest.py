@@ -1,0 +1,88 @@
+"""Shared helpers for the model / dynamics / B-spline tests.
+
+Skeletons and compiled CasADi functions are cached per (model, sex, backpack) because building the
+``full55`` inverse dynamics symbolically is the expensive part of these tests.
+"""
+from __future__ import annotations
+
+import functools
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from solver.dynamics import inverse_dynamics, link_poses
+from solver.model import GRAVITY, build_skeleton
+from solver.urdf import to_urdf
+
+S_MIRROR = np.diag([1.0, 1.0, -1.0])  # reflection across the sagittal (x-y) plane
+
+
+@functools.lru_cache(maxsize=None)
+def skeleton(model="lower26", sex="male", backpack=0.0, height=1.75, mass=75.0):
+    return build_skeleton(model, height_m=height, mass_kg=mass, sex=sex, backpack_kg=backpack)
+
+
+@functools.lru_cache(maxsize=None)
+def id_function(model="lower26", sex="male", backpack=0.0, ext="right"):
+    """ca.Function (q, qd, qdd, F, M_O) -> (tau, F_root, M_root); F, M_O the external wrench on the
+    calcaneus link of foot ``ext`` (None: no external input, F and M_O are ignored)."""
+    sk = skeleton(model, sex, backpack)
+    n = sk.nq
+    q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
+    F, M = ca.SX.sym("F", 3), ca.SX.sym("M", 3)
+    external = None if ext is None else {sk.feet[ext].link: (F, M)}
+    tau, Fr, Mr = inverse_dynamics(sk, q, qd, qdd, external=external)
+    return ca.Function("id", [q, qd, qdd, F, M], [tau, Fr, Mr])
+
+
+def evaluate_id(f, q, qd, qdd, F=np.zeros(3), M=np.zeros(3)):
+    tau, Fr, Mr = f(q, qd, qdd, F, M)
+    return np.array(tau).ravel(), np.array(Fr).ravel(), np.array(Mr).ravel()
+
+
+@functools.lru_cache(maxsize=None)
+def pose_function(model="lower26", sex="male", backpack=0.0):
+    """ca.Function q -> (R_0..R_{n-1}, p_0..p_{n-1}) world poses of every link."""
+    sk = skeleton(model, sex, backpack)
+    q = ca.SX.sym("q", sk.nq)
+    Rs, ps = link_poses(sk, q)
+    return ca.Function("poses", [q], Rs + ps)
+
+
+def poses(model, q, sex="male", backpack=0.0):
+    sk = skeleton(model, sex, backpack)
+    out = pose_function(model, sex, backpack)(q)
+    n = sk.nq
+    return [np.array(r) for r in out[:n]], [np.array(p).ravel() for p in out[n:]]
+
+
+def segment_pose(sk, Rs, ps, seg):
+    """World rotation and origin of an anatomical segment frame."""
+    R, p = Rs[seg.link], ps[seg.link]
+    X = seg.X_link_seg
+    return R @ X[:3, :3], p + R @ X[:3, 3]
+
+
+def pin_model(sk):
+    import pinocchio as pin
+    m = pin.buildModelFromXML(to_urdf(sk))
+    m.gravity.linear = np.array(GRAVITY, float)
+    perm = np.array([sk.dof_names.index(nm) for nm in list(m.names)[1:]])
+    return m, perm
+
+
+def random_state(rng, n, scale=(0.4, 1.5, 4.0)):
+    return (scale[0] * rng.standard_normal(n), scale[1] * rng.standard_normal(n),
+            scale[2] * rng.standard_normal(n))
+
+
+def neutral_q(sk, pelvis_ty=1.0):
+    q = np.zeros(sk.nq)
+    q[sk.index("pelvis_ty")] = pelvis_ty
+    return q
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20240607)
