@@ -1,0 +1,121 @@
+"""Solver benchmarks; writes bench/RESULTS.md (never asserted in tests).
+
+    .venv/bin/python bench/bench_solver.py                 # inverse dynamics + all presets, median of 3
+    .venv/bin/python bench/bench_solver.py --only-id       # inverse dynamics vs Pinocchio only
+    .venv/bin/python bench/bench_solver.py --presets paper-normal --repeat 1
+
+Inverse dynamics: our RNEA as a CasADi Function (interpreted SX virtual machine, and C-compiled with
+``jit``) against Pinocchio's ``rnea`` on the exported URDF, same random states, time per call.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import platform
+import statistics
+import sys
+import time
+
+import casadi as ca
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+from solver.dynamics import inverse_dynamics  # noqa: E402
+from solver.model import build_skeleton  # noqa: E402
+from solver.urdf import to_urdf  # noqa: E402
+
+
+def bench_id(model: str, n_calls: int = 2000):
+    import pinocchio as pin
+
+    sk = build_skeleton(model)
+    n = sk.nq
+    q, qd, qdd = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd"))
+    tau, _, _ = inverse_dynamics(sk, q, qd, qdd)
+    f_vm = ca.Function("id", [q, qd, qdd], [tau])
+    f_jit = ca.Function("id_jit", [q, qd, qdd], [tau], {"jit": True, "compiler": "shell",
+                                                          "jit_options": {"flags": ["-O2"]}})
+    m = pin.buildModelFromXML(to_urdf(sk))
+    m.gravity.linear = np.array([0, -9.81, 0])
+    d = m.createData()
+    perm = [sk.dof_names.index(nm) for nm in list(m.names)[1:]]
+    rng = np.random.default_rng(1)
+    states = [(rng.uniform(-1, 1, n), rng.normal(size=n), rng.normal(size=n)) for _ in range(n_calls)]
+    pstates = [(a[perm], b[perm], c[perm]) for a, b, c in states]
+
+    def timed(fn, data):
+        fn(*data[0])
+        t = time.perf_counter()
+        for s in data:
+            fn(*s)
+        return (time.perf_counter() - t) / len(data)
+
+    # per-call cost of the compiled code without Python-call overhead: map over all states at once
+    Q = np.array([s[0] for s in states]).T
+    V = np.array([s[1] for s in states]).T
+    A = np.array([s[2] for s in states]).T
+    f_map = f_jit.map(n_calls)
+    f_map(Q, V, A)
+    t = time.perf_counter()
+    f_map(Q, V, A)
+    t_map = (time.perf_counter() - t) / n_calls
+    t_pin = timed(lambda a, b, c: pin.rnea(m, d, a, b, c), pstates)
+    return {"model": model, "nq": n, "instructions": f_vm.n_instructions(), "casadi_vm_us": 1e6 * timed(f_vm, states),
+            "casadi_jit_us": 1e6 * timed(f_jit, states), "casadi_jit_mapped_us": 1e6 * t_map,
+            "pinocchio_us": 1e6 * t_pin}
+
+
+def bench_preset(name: str, repeat: int):
+    from solver.problem import RunningProblem
+    from solver.solve import solve
+
+    runs = []
+    for _ in range(repeat):
+        sol = solve(RunningProblem.preset(name))
+        s = sol.data["solver"]
+        runs.append((s["build_time_s"], s["solve_time_s"], s["iterations"], s["status"],
+                     sol.data["checks"]["peak_vertical_grf_bw"]))
+    return {"preset": name, "build_s": statistics.median(r[0] for r in runs),
+            "solve_s": statistics.median(r[1] for r in runs), "iterations": [r[2] for r in runs],
+            "status": [r[3] for r in runs], "peak_grf_bw": [round(r[4], 2) for r in runs]}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--presets", nargs="*", default=["paper-normal", "paper-backpack", "paper-fullbody"])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--only-id", action="store_true")
+    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "RESULTS.md"))
+    a = ap.parse_args()
+    lines = [f"# Benchmark results", "",
+             f"Measured {datetime.datetime.now().isoformat(timespec='minutes')} on {platform.node()} "
+             f"({os.cpu_count()} cores), Python {platform.python_version()}, casadi {ca.__version__}.",
+             f"Command: `{' '.join(['.venv/bin/python', 'bench/bench_solver.py'] + sys.argv[1:])}`", "",
+             "## Inverse dynamics, time per call", "",
+             "| model | DOF | SX instructions | CasADi VM (us) | CasADi jit (us) | jit, mapped (us) | Pinocchio rnea (us) | mapped jit / Pinocchio |",
+             "|---|---|---|---|---|---|---|---|"]
+    for model in ("lower26", "full55"):
+        r = bench_id(model)
+        lines.append(f"| {model} | {r['nq']} | {r['instructions']} | {r['casadi_vm_us']:.1f} | {r['casadi_jit_us']:.1f} "
+                     f"| {r['casadi_jit_mapped_us']:.2f} | {r['pinocchio_us']:.2f} | "
+                     f"{r['casadi_jit_mapped_us'] / r['pinocchio_us']:.2f} |")
+        print(lines[-1], flush=True)
+    lines += ["", "Per-call Python overhead dominates the unmapped CasADi columns; inside the NLP the node "
+              "functions are called through `map`, which the mapped column measures.", ""]
+    if not a.only_id:
+        lines += ["## Solves (median over repeats; build = NLP construction + Ipopt set-up)", "",
+                  "| preset | build (s) | Ipopt solve (s) | iterations | status | peak vertical GRF (BW) |",
+                  "|---|---|---|---|---|---|"]
+        for p in a.presets:
+            r = bench_preset(p, a.repeat)
+            lines.append(f"| {p} | {r['build_s']:.1f} | {r['solve_s']:.1f} | {r['iterations']} | "
+                         f"{', '.join(sorted(set(r['status'])))} | {r['peak_grf_bw']} |")
+            print(lines[-1], flush=True)
+    with open(a.out, "w") as f:
+        f.write("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,119 @@
+"""solve(): a result always comes back, says how it went, and its samples obey the URDF's physics."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from runpredict.cli import main as cli_main
+from solver.problem import RunningProblem, SolverOptions
+from solver.solve import solve
+from solver.urdf import to_urdf
+
+
+@pytest.fixture(scope="module")
+def short_run():
+    """A deliberately truncated solve (5 Ipopt iterations): a failed solve is a result, not a crash."""
+    p = RunningProblem.preset("paper-normal", options=SolverOptions(max_iter=5))
+    seen = []
+    sol = solve(p, progress=lambda pr: seen.append(pr) and False)
+    return p, sol, seen
+
+
+@pytest.mark.slow
+def test_truncated_solve_is_a_marked_result(short_run):
+    p, sol, seen = short_run
+    d = sol.to_dict()
+    assert not sol.success and d["solver"]["success"] is False
+    assert d["solver"]["status"] == "Maximum_Iterations_Exceeded"
+    assert d["solver"]["iterations"] == 5
+    assert [s.iteration for s in seen] == list(range(len(seen))) and len(seen) >= 5
+    assert all(math.isfinite(s.objective) for s in seen)
+    text = json.dumps(d, allow_nan=False)  # strict JSON: no NaN anywhere
+    back = json.loads(text)
+    assert RunningProblem.model_validate(back["request"]) == p
+    for key in ("request", "gait", "solver", "model", "trajectory", "stride", "checks", "design"):
+        assert key in back
+    for key in ("success", "status", "iterations", "objective", "max_constraint_violation", "build_time_s",
+                "solve_time_s", "versions"):
+        assert key in back["solver"]
+
+
+@pytest.mark.slow
+def test_trajectory_layout(short_run):
+    p, sol, _ = short_run
+    d = sol.to_dict()
+    tr, g, m = d["trajectory"], d["gait"], d["model"]
+    t = np.array(tr["time_s"])
+    assert len(t) >= 51 and t[0] == 0 and abs(t[-1] - g["step_time_s"]) < 1e-12
+    assert np.allclose(np.diff(t), t[1] - t[0])
+    n, na = len(m["dof_names"]), len(m["actuated_dof_names"])
+    assert np.array(tr["q"]).shape == (len(t), n) and np.array(tr["tau"]).shape == (len(t), na)
+    assert abs(g["support_time_s"] + g["flight_time_s"] - g["step_time_s"]) < 1e-12
+    assert abs(m["total_mass_kg"] - (p.mass_kg + p.backpack_kg)) < 1e-9
+    contact = np.array(tr["contact"]["right"])
+    assert contact[0] and not contact[-1]
+    # flight samples carry no ground force and no CoP
+    fl = ~contact
+    assert np.all(np.array(tr["grf_n"]["right"])[fl] == 0)
+    assert all(tr["cop_m"]["right"][i] is None for i in np.where(fl)[0])
+    s = d["stride"]
+    assert len(s["time_s"]) == 2 * len(t) - 1
+
+
+@pytest.mark.slow
+def test_support_samples_obey_the_urdf_equations_of_motion(short_run):
+    """Whatever the iterate, in support q, qd, qdd, tau and the reported GRF/CoP/free moment satisfy the
+    exported URDF's dynamics (Pinocchio rnea with the GRF applied to the right calcaneus)."""
+    import pinocchio as pin
+
+    _, sol, _ = short_run
+    d = sol.to_dict()
+    m = pin.buildModelFromXML(d["model"]["urdf"])
+    m.gravity.linear = np.array([0, -9.81, 0])
+    data = m.createData()
+    names = d["model"]["dof_names"]
+    perm = [names.index(nm) for nm in list(m.names)[1:]]
+    tr = d["trajectory"]
+    q, qd, qdd, tau = (np.array(tr[k]) for k in ("q", "qd", "qdd", "tau"))
+    F = np.array(tr["grf_n"]["right"])
+    foot = m.getJointId("subtalar_angle_r")
+    W = d["model"]["total_mass_kg"] * 9.81
+    checked = 0
+    for k, on in enumerate(tr["contact"]["right"]):
+        if not on or tr["cop_m"]["right"][k] is None:
+            continue
+        cop = np.array(tr["cop_m"]["right"][k])
+        M_O = np.cross(cop, F[k]) + np.array([0, tr["free_moment_nm"]["right"][k], 0])
+        pin.forwardKinematics(m, data, q[k, perm])
+        fext = [pin.Force.Zero() for _ in range(m.njoints)]
+        fext[foot] = data.oMi[foot].actInv(pin.Force(F[k], M_O))
+        gen = np.empty(len(names))
+        gen[perm] = pin.rnea(m, data, q[k, perm], qd[k, perm], qdd[k, perm], fext)
+        assert np.max(np.abs(gen[:6])) < 1e-7 * W
+        assert np.allclose(gen[6:], tau[k], atol=1e-7 * W)
+        checked += 1
+    assert checked >= 10
+
+
+@pytest.mark.slow
+def test_cancel_from_the_callback():
+    p = RunningProblem.preset("paper-normal", options=SolverOptions(max_iter=50))
+    sol = solve(p, progress=lambda pr: pr.iteration >= 2)
+    assert sol.status == "User_Requested_Stop" and not sol.success
+
+
+@pytest.mark.parametrize("argv, field", [
+    (["--speed-mps", "12"], "speed_mps"),
+    (["--height-m", "0.5"], "height_m"),
+    (["--mass-kg", "nan"], "mass_kg"),
+    (["--backpack-kg", "-3"], "backpack_kg"),
+    (["--speed-mps", "2", "--flight-time-s", "0.5"], "support_time_s"),  # flight leaves too short a support
+    (["--n-samples", "1000000"], "n_samples"),
+])
+def test_cli_rejects_bad_input_naming_the_field(argv, field, capsys, tmp_path):
+    code = cli_main(["solve", *argv, "--out", str(tmp_path / "r.json")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert field in err
+    assert not (tmp_path / "r.json").exists()
