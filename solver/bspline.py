@@ -94,3 +94,14 @@ def fit_control_points(knots: np.ndarray, s, values, degree: int = DEGREE) -> np
     B = basis_matrix(knots, s, 0, degree)
     P, *_ = np.linalg.lstsq(B, np.asarray(values, dtype=float), rcond=None)
     return P
+
+
+def fit_constrained(knots, s, values, rows, targets, degree: int = DEGREE) -> np.ndarray:
+    """Least-squares control points subject to exact linear conditions ``rows @ P = targets`` (KKT)."""
+    B = basis_matrix(knots, s, 0, degree)
+    n = B.shape[1]
+    rows = np.atleast_2d(rows)
+    K = np.block([[B.T @ B, rows.T], [rows, np.zeros((len(rows), len(rows)))]])
+    rhs = np.vstack([B.T @ np.asarray(values, float), np.atleast_2d(targets)])
+    sol = np.linalg.lstsq(K, rhs, rcond=None)[0]
+    return sol[:n]

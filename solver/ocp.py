@@ -45,6 +45,7 @@ import numpy as np
 from . import bspline
 from .contact import ALPHA_REF, Sole
 from .dynamics import center_of_mass, chain_transform, inverse_dynamics, link_poses, time_derivatives
+from .anthropometry import HIP_JOINT_HALF_SPACING_FRAC as A_HIP
 from .model import GRAVITY, Skeleton, build_skeleton
 from .problem import RunningProblem
 
@@ -77,12 +78,18 @@ class Grid:
     sample_in_support: np.ndarray  # bool per sample
 
 
-def make_grid(T: float, t_s: float, n: int) -> Grid:
+def make_grid(T: float, t_s: float, n: int, n_support_nodes: int | None = None) -> Grid:
+    """Uniform output samples; flight nodes are the flight samples (so the rotational equations of
+    motion hold exactly at every sample); support nodes are the support samples, or, if
+    ``n_support_nodes`` is given, that many uniform nodes (the equations of motion hold in support by
+    construction at any time, so the support nodes only carry the contact inequalities and the cost)."""
     t = np.linspace(0.0, T, n)
     eps = 1e-9 * T
     sup = t[t <= t_s + eps]
     t_sup = sup if abs(sup[-1] - t_s) <= eps else np.append(sup, t_s)
     t_sup[-1] = t_s
+    if n_support_nodes is not None:
+        t_sup = np.linspace(0.0, t_s, n_support_nodes)
     t_fl = np.concatenate([[t_s], t[t > t_s + eps]])
     return Grid(T, t_s, T - t_s, t, t_sup, t_fl, t <= t_s + eps)
 
@@ -104,7 +111,8 @@ class Transcription:
         self.sk = sk = build_skeleton(problem.model, problem.height_m, problem.mass_kg, problem.sex,
                                       problem.backpack_kg)
         self.timing = problem.timing()
-        self.grid = make_grid(self.timing.step_time_s, self.timing.support_time_s, o.n_samples)
+        self.grid = make_grid(self.timing.step_time_s, self.timing.support_time_s, o.n_samples,
+                              o.n_support_nodes)
         self.nq, self.nj = sk.nq, sk.nq - 6
         self.ns, self.nf = o.n_ctrl_support, o.n_ctrl_flight
         self.weight = sk.total_mass * 9.81
@@ -183,7 +191,11 @@ class Transcription:
         com_d, _ = time_derivatives(com, ca.vertcat(x, prm), ca.vertcat(xd, ca.DM.zeros(3)),
                                     ca.vertcat(xdd, ca.DM.zeros(3)))
         self.n_g_contact = g_contact.numel()
-        opts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"], "verbose": False}} if o.jit else {}
+        import os
+        opts = {"max_num_dir": int(os.environ.get("RP_MAX_DIR", "64"))}
+        if o.jit:
+            opts.update({"jit": True, "compiler": "shell",
+                         "jit_options": {"flags": [os.environ.get("RP_OPT", "-O1")], "verbose": False}})
         self.f_sup = ca.Function(
             "support_node", [qj, qdj, qddj, a3, prm],
             [q, qd, qdd, tau[6:], F, M, g_contact, heights, com, com_d, contact_w],
@@ -273,6 +285,9 @@ class Transcription:
         Ps, Pf, prm = self.unpack(X)
         S, Fv = self.phase_values(Ps, Pf)
         nj = self.nj
+        gr = self.grid
+        S = [S[d] * gr.t_s ** d for d in range(3)]
+        Fv = [Fv[d] * gr.t_f ** d for d in range(3)]
         Zs = ca.vertcat(S[0][:nj, :], S[1][:nj, :], S[2][:nj, :], S[0][nj, :], S[1][nj, :], S[2][nj, :])
         Zf = ca.vertcat(Fv[0][:3, :], Fv[1][:3, :], Fv[2][:3, :], Fv[0][3:, :], Fv[1][3:, :], Fv[2][3:, :])
         _, _, to = self.evaluate(X)
@@ -307,15 +322,26 @@ class Transcription:
             ubg.append(np.broadcast_to(hi, k).astype(float))
             names.extend([name] * k)
 
-        # lifting (linear)
-        add(Zs - ca.vertcat(S[0][:nj, :], S[1][:nj, :], S[2][:nj, :], S[0][nj, :], S[1][nj, :], S[2][nj, :]),
+        # lifting (linear).  The lifted rates are stored in phase-normalized time (d/ds, d2/ds2), which
+        # keeps all lifted variables O(1) for Ipopt; the node functions get them back in d/dt.
+        ts_, tf_ = gr.t_s, gr.t_f
+        Ss = [S[d] * ts_ ** d for d in range(3)]
+        Ff = [Fv[d] * tf_ ** d for d in range(3)]
+        add(Zs - ca.vertcat(Ss[0][:nj, :], Ss[1][:nj, :], Ss[2][:nj, :], Ss[0][nj, :], Ss[1][nj, :], Ss[2][nj, :]),
             0.0, 0.0, "lift_support")
-        add(Zf - ca.vertcat(Fv[0][:3, :], Fv[1][:3, :], Fv[2][:3, :], Fv[0][3:, :], Fv[1][3:, :], Fv[2][3:, :]),
+        add(Zf - ca.vertcat(Ff[0][:3, :], Ff[1][:3, :], Ff[2][:3, :], Ff[0][3:, :], Ff[1][3:, :], Ff[2][3:, :]),
             0.0, 0.0, "lift_flight")
-        sup = self.f_sup.map(Ks)(Zs[:nj, :], Zs[nj:2 * nj, :], Zs[2 * nj:3 * nj, :], Zs[3 * nj:, :],
+        sc_s = ca.DM(np.concatenate([np.ones(nj), np.full(nj, 1 / ts_), np.full(nj, 1 / ts_ ** 2),
+                                     [1.0, 1 / ts_, 1 / ts_ ** 2]]))
+        sc_f = ca.DM(np.concatenate([np.ones(3), np.full(3, 1 / tf_), np.full(3, 1 / tf_ ** 2), np.ones(nj),
+                                     np.full(nj, 1 / tf_), np.full(nj, 1 / tf_ ** 2)]))
+        Zs = Zs * ca.repmat(sc_s, 1, Ks)
+        Zf = Zf * ca.repmat(sc_f, 1, Kf)
+        par = ("thread", self.problem.options.threads) if self.problem.options.threads > 1 else ("serial",)
+        sup = self.f_sup.map(Ks, *par)(Zs[:nj, :], Zs[nj:2 * nj, :], Zs[2 * nj:3 * nj, :], Zs[3 * nj:, :],
                                  ca.repmat(prm, 1, Ks))
         sup = dict(zip(self.f_sup.name_out(), sup))
-        fl = self.f_fl.map(Kf)(Zf[0:3, :], Zf[3:6, :], Zf[6:9, :], Zf[9:9 + nj, :], Zf[9 + nj:9 + 2 * nj, :],
+        fl = self.f_fl.map(Kf, *par)(Zf[0:3, :], Zf[3:6, :], Zf[6:9, :], Zf[9:9 + nj, :], Zf[9 + nj:9 + 2 * nj, :],
                                Zf[9 + 2 * nj:, :], ca.repmat(cv[:3], 1, Kf), ca.repmat(cv[3:], 1, Kf),
                                ca.DM(gr.t_fl - gr.t_s).T)
         fl = dict(zip(self.f_fl.name_out(), fl))
@@ -428,12 +454,26 @@ class Transcription:
         h, k, a = pattern(ts / (2 * gr.T))
         alpha = np.clip(h - k + a, ALPHA_BOUNDS[0] + 0.05, ALPHA_BOUNDS[1] - 0.05)
         Ps = bspline.fit_control_points(self.knots_s, ts / gr.t_s, np.column_stack([Qs, alpha])).T
-        Pf = bspline.fit_control_points(self.knots_f, (tf - gr.t_s) / gr.t_f,
-                                        np.column_stack([np.zeros((len(tf), 3)), Qf])).T
         lbx, ubx = self._bounds()
-        z0 = float(sk.links[sk.index("hip_flexion_r")].X_origin[2, 3])
-        x0 = np.clip(self.pack(Ps, Pf, [0.0, z0, 0.0]), lbx, ubx)
-        # place the foot so that the pelvis starts at x = 0
-        sup, _, _ = self.evaluate(ca.DM(x0))
-        x0[-3] = -float(sup["q"][0, 0])
+        z0 = A_HIP * self.problem.height_m
+        Pf0 = np.zeros((3 + nj, self.nf))
+        x0 = np.clip(self.pack(Ps, Pf0, [0.0, z0, 0.0]), lbx, ubx)
+        sup, _, to = self.evaluate(ca.DM(x0))
+        x0[len(x0) - 3] = -float(sup["q"][0, 0])          # foot placed so that the pelvis starts at x = 0
+        Ps = np.array(self.unpack(ca.DM(x0))[0])
+        sup, _, to = self.evaluate(ca.DM(x0))
+        # flight splines: least squares on the patterns, with C2 take-off continuity and the symmetric
+        # end state (q, qd) imposed exactly, so the guess already satisfies the linear conditions
+        q0, qd0 = np.array(sup["q"])[:, 0], np.array(sup["qd"])[:, 0]
+        shift = np.zeros(self.nq)
+        shift[0] = self.timing.step_length_m
+        qT, qdT = sk.mirror(q0) + shift, sk.mirror(qd0)
+        start = [np.array(to[k]).ravel()[3:] for k in ("q", "qd", "qdd")]
+        B = [bspline.basis_matrix(self.knots_f, [0.0], d)[0] / gr.t_f ** d for d in range(3)]
+        Bend = [bspline.basis_matrix(self.knots_f, [1.0], d)[0] / gr.t_f ** d for d in range(2)]
+        rows = np.array(B + Bend)
+        targets = np.array(start + [qT[3:], qdT[3:]])
+        vals = np.column_stack([np.linspace(start[0][:3], qT[3:6], len(tf)), Qf])
+        Pf = bspline.fit_constrained(self.knots_f, (tf - gr.t_s) / gr.t_f, vals, rows, targets).T
+        x0 = np.clip(self.pack(Ps, Pf, np.array(self.unpack(ca.DM(x0))[2]).ravel()), lbx, ubx)
         return x0

@@ -35,6 +35,9 @@ class SolverOptions(BaseModel):
                            "every sample is a constraint node")
     n_ctrl_support: int = Field(10, ge=5, le=30, description="B-spline control points per DOF, support phase")
     n_ctrl_flight: int = Field(8, ge=5, le=30, description="B-spline control points per DOF, flight phase")
+    n_support_nodes: Optional[int] = Field(20, ge=8, le=201, description="contact-inequality/cost nodes "
+                                           "in support (None: every support sample)")
+    threads: int = Field(1, ge=1, le=64, description="threads evaluating the node functions")
     max_iter: int = Field(1500, ge=1, le=20000)
     max_wall_time_s: float = Field(600.0, gt=0, le=7200)
     tol: float = Field(1e-6, ge=1e-10, le=1e-2)
