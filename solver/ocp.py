@@ -27,12 +27,17 @@ Where the global DOFs come from (so that no constraint over-determines the splin
     ones (angular momentum conserved) are equality constraints, at every flight node.
     Consequently the vertical impulse over the step equals body weight x step time exactly.
 
-Constraint count (lower26, defaults: nj = 20, ns = 10, nf = 8, 51 samples of which ~13 in flight)
-    free: 21*10 + 23*8 + 3 = 397 variables.  Equalities: take-off continuity C2 of 20 joints (60)
-    and of the 3 pelvis angles (9), zero GRF at take-off (3), periodic-symmetric end state q and qd
-    (2 x 26 = 52), pelvis_tx(0) = 0 (1), rotational flight dynamics 3 x ~14 nodes (~42): ~167 < 397.
-    Inequalities at every node: unilateral normal force, friction pyramid, CoP band, yaw moment,
-    ground clearance of every foot point.
+Freedoms against equalities (lower26, defaults: nj = 20, ns = 10, nf = 8, 51 samples of which ~13
+in flight, 20 support nodes)
+    design: 21*10 + 23*8 + 3 = 397 variables.  Equalities on them: take-off continuity C2 of 20
+    joints (60) and of the 3 pelvis angles (9), zero GRF at take-off (3), periodic-symmetric end state
+    q and qd (2 x 26 = 52), pelvis_tx(0) = 0 (1), rotational flight dynamics 3 x 14 nodes (42):
+    167 < 397, and none of them is a per-node kinematic equality on a globally splined DOF.
+    Inequalities at every support node: normal force >= F_MIN_BW, friction pyramid, CoP within the
+    band around the rolling contact line (ZMP, eqs. 20/25), |free yaw moment| <= c Fy (ZYM, eqs.
+    26-27); at every node, ground clearance of every foot point.
+    The NLP adds lifted node variables (q, qd, qdd per node, take-off COM state) with as many linear
+    equalities, which leaves the count above unchanged (see :meth:`Transcription.build`).
 """
 from __future__ import annotations
 
@@ -49,7 +54,8 @@ from .anthropometry import HIP_JOINT_HALF_SPACING_FRAC as A_HIP
 from .model import GRAVITY, Skeleton, build_skeleton
 from .problem import RunningProblem
 
-ALPHA_BOUNDS = (-1.2, 0.6)   # foot pitch on the sole: pivot on the ball (heel up) .. heel strike
+ALPHA_BOUNDS = (-1.2, 0.6)
+F_MIN_BW = 0.05              # minimum normal force during support (body weights), take-off excepted   # foot pitch on the sole: pivot on the ball (heel up) .. heel strike
 
 
 def _ry(a):
@@ -180,7 +186,10 @@ class Transcription:
         mu, band = o.friction_mu, o.cop_band_m
         wl = 0.5 * (self.foot_r.half_width_heel + self.foot_r.half_width_ball)
         cy_ = o.yaw_moment_per_newton_m
-        g_contact = ca.vertcat(Fh[1], mu * Fh[1] - Fh[0], mu * Fh[1] + Fh[0], mu * Fh[1] - Fh[2],
+        # During support (take-off node excepted) the foot is loaded with at least F_MIN_BW body weights:
+        # the multiplied CoP/yaw forms below, (bound * Fy - moment) >= 0, are then non-degenerate (as
+        # Fy -> 0 they would all become active with vanishing gradients and unload the leg).
+        g_contact = ca.vertcat(Fh[1] - F_MIN_BW, mu * Fh[1] - Fh[0], mu * Fh[1] + Fh[0], mu * Fh[1] - Fh[2],
                                mu * Fh[1] + Fh[2], band * Fh[1] - a_h, band * Fh[1] + a_h,
                                wl * Fh[1] - a_l, wl * Fh[1] + a_l,
                                cy_ * Fh[1] ** 2 - yawF, cy_ * Fh[1] ** 2 + yawF)

@@ -47,6 +47,8 @@ class SolverOptions(BaseModel):
                               "rolling contact line (sole compliance)")
     yaw_moment_per_newton_m: float = Field(0.02, ge=0.0, le=0.1, description="|free yaw moment| <= this x "
                                            "normal force (ZYM, eqs. 26-27, relaxed from exactly zero)")
+    hessian: Literal["exact", "limited-memory"] = Field("exact", description="Ipopt Hessian: exact (AD) "
+                                                         "or L-BFGS")
     jit: bool = Field(False, description="compile the per-node functions with the C compiler")
 
 

@@ -118,7 +118,7 @@ def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]
             "ipopt.max_iter": o.max_iter, "ipopt.max_wall_time": o.max_wall_time_s,
             "ipopt.tol": o.tol, "ipopt.constr_viol_tol": o.constr_viol_tol,
             "ipopt.linear_solver": "mumps", "iteration_callback": cb,
-            "ipopt.mu_strategy": "adaptive"}
+            "ipopt.mu_strategy": "adaptive", "ipopt.hessian_approximation": o.hessian}
     solver = ca.nlpsol("running", "ipopt", nlp, opts)
     cb.solver = solver
     x0 = tr.lift(tr.initial_guess() if warm_start is None else _warm_vector(tr, warm_start))

@@ -117,3 +117,4 @@ def test_cli_rejects_bad_input_naming_the_field(argv, field, capsys, tmp_path):
     assert code == 2
     assert field in err
     assert not (tmp_path / "r.json").exists()
+

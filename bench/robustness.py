@@ -1,0 +1,49 @@
+"""Robustness table: lower26, speeds 2-5 m/s x backpack 0/20 kg x heights 1.60/1.90 m, each from the
+default initial guess (cold).  Appends a table to bench/ROBUSTNESS.md.
+
+    .venv/bin/python bench/robustness.py [--speeds 2 3 4 5] [--packs 0 20] [--heights 1.6 1.9]
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+from solver.gait import GaitError  # noqa: E402
+from solver.problem import RunningProblem  # noqa: E402
+from solver.solve import solve  # noqa: E402
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--speeds", nargs="*", type=float, default=[2, 3, 4, 5])
+    ap.add_argument("--packs", nargs="*", type=float, default=[0, 20])
+    ap.add_argument("--heights", nargs="*", type=float, default=[1.60, 1.90])
+    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "ROBUSTNESS.md"))
+    a = ap.parse_args()
+    rows = ["", f"## {datetime.datetime.now().isoformat(timespec='minutes')}: `{' '.join(sys.argv)}`", "",
+            "| speed (m/s) | pack (kg) | height (m) | status | iterations | build+solve (s) | peak GRF (BW) | impulse ratio |",
+            "|---|---|---|---|---|---|---|---|"]
+    for v in a.speeds:
+        for pk in a.packs:
+            for h in a.heights:
+                try:
+                    p = RunningProblem(model="lower26", speed_mps=v, backpack_kg=pk, height_m=h)
+                except (GaitError, ValueError) as e:
+                    rows.append(f"| {v} | {pk} | {h} | rejected: {e} | | | | |")
+                    continue
+                r = solve(p).data
+                s, c = r["solver"], r["checks"]
+                rows.append(f"| {v} | {pk} | {h} | {s['status']} | {s['iterations']} | "
+                            f"{s['build_time_s'] + s['solve_time_s']:.1f} | {c['peak_vertical_grf_bw']:.2f} | "
+                            f"{c['vertical_impulse_ratio']:.4f} |")
+                print(rows[-1], flush=True)
+    with open(a.out, "a") as f:
+        f.write("\n".join(rows) + "\n")
+
+
+if __name__ == "__main__":
+    main()
