@@ -12,9 +12,11 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e '.[test,plot]'
 	touch $(STAMP)
 
-# The main job (for now): solve the paper's normal-running preset and print its summary.
+# The main job (for now): solve the paper's normal-running preset and print its summary
+# (exit 3 = the solver did not converge within its limits; the result is still written and marked).
 run: $(STAMP)
-	$(BIN)/runpredict solve --preset paper-normal --out result-paper-normal.json
+	$(BIN)/runpredict solve --preset paper-normal --hessian limited-memory --max-iter 3000 \
+		--out result-paper-normal.json
 
 # The whole test suite (slow solver cases included).
 test: $(STAMP)

@@ -21,8 +21,9 @@ def _problem_from_args(a):
                                           "level", "step_length_m", "flight_time_s") if getattr(a, k) is not None}
     if a.arm_swing:
         fields["arm_swing"] = True
-    opts = {k: getattr(a, k) for k in ("n_samples", "n_ctrl_support", "n_ctrl_flight", "max_iter",
-                                        "max_wall_time_s") if getattr(a, k) is not None}
+    opts = {k: getattr(a, k) for k in ("n_samples", "n_ctrl_support", "n_ctrl_flight", "n_support_nodes",
+                                        "max_iter", "max_wall_time_s", "hessian", "threads",
+                                        "stance_spring_nm_per_rad_per_kg") if getattr(a, k) is not None}
     if opts:
         fields["options"] = SolverOptions(**opts)
     if a.preset:
@@ -106,6 +107,11 @@ def main(argv=None) -> int:
     s.add_argument("--n-samples", dest="n_samples", type=int)
     s.add_argument("--n-ctrl-support", dest="n_ctrl_support", type=int)
     s.add_argument("--n-ctrl-flight", dest="n_ctrl_flight", type=int)
+    s.add_argument("--n-support-nodes", dest="n_support_nodes", type=int)
+    s.add_argument("--hessian", choices=["exact", "limited-memory"])
+    s.add_argument("--threads", type=int)
+    s.add_argument("--stance-spring", dest="stance_spring_nm_per_rad_per_kg", type=float,
+                   help="passive stance knee/ankle stiffness, N m/rad per kg of body mass")
     s.add_argument("--max-iter", dest="max_iter", type=int)
     s.add_argument("--max-wall-time-s", dest="max_wall_time_s", type=float)
     s.add_argument("--warm-start", dest="warm_start", help="an earlier result JSON to start from")

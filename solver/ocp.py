@@ -357,10 +357,13 @@ class Transcription:
         to = {k: v[:, -1] for k, v in sup.items()}       # the last support node is take-off (t_s)
         add(cv - ca.vertcat(to["com"], to["com_d"]), 0.0, 0.0, "takeoff_com_state")
 
-        # support: contact wrench physics and clearance (all nodes but take-off for the CoP rules)
-        add(sup["g_contact"][:, :-1], 0.0, np.inf, "contact")
+        # support: contact wrench physics and clearance (CoP rules at all nodes but strike/take-off)
+        soft = self.problem.options.soft_landing
+        add(sup["g_contact"][:, 1:-1] if soft else sup["g_contact"][:, :-1], 0.0, np.inf, "contact")
         add(sup["heights"], 0.0, np.inf, "clearance_support")
         add(to["grf"] / self.weight, 0.0, 0.0, "takeoff_zero_grf")
+        if soft:  # the force builds up from zero at strike (no impulsive impact, see SolverOptions)
+            add(sup["grf"][:, 0] / self.weight, 0.0, 0.0, "strike_zero_grf")
         # flight: rotational equations of motion, clearance
         add(fl["rot_residual"], 0.0, 0.0, "flight_dynamics")
         add(fl["heights"][:, 1:], 0.0, np.inf, "clearance_flight")
@@ -387,7 +390,8 @@ class Transcription:
         # cost: integral of tau^T tau (eq. 23), in (body weight x 1 m)^2, trapezoid on the nodes
         ws, wf = _trapezoid_weights(gr.t_sup), _trapezoid_weights(gr.t_fl)
         Ws = self.weight
-        J = (ca.sum2(ca.sum1((sup["tau"] / Ws) ** 2) * ca.DM(ws).T)
+        tau_sup = sup["tau"] - self.passive_torque(Zs[:nj, :])
+        J = (ca.sum2(ca.sum1((tau_sup / Ws) ** 2) * ca.DM(ws).T)
              + ca.sum2(ca.sum1((fl["tau"] / Ws) ** 2) * ca.DM(wf).T)) / gr.T
 
         lbx, ubx = self._bounds()
@@ -395,6 +399,18 @@ class Transcription:
         nlp = {"x": X, "f": J, "g": ca.vertcat(*g)}
         return (nlp, np.concatenate([lbx, -inf]), np.concatenate([ubx, inf]), np.concatenate(lbg),
                 np.concatenate(ubg), names)
+
+    def passive_torque(self, Qj):
+        """Tendon-like springs of the stance knee and ankle during support (option
+        ``stance_spring_nm_per_rad_per_kg``): tau_passive = -k (q - q_strike).  They carry part of the
+        joint moment at no cost; ``tau`` in the result stays the net joint moment (active + passive)."""
+        k = self.problem.options.stance_spring_nm_per_rad_per_kg * self.sk.total_mass
+        P = ca.MX.zeros(Qj.shape) if isinstance(Qj, ca.MX) else ca.DM.zeros(Qj.shape)
+        if k > 0:
+            for nm in ("knee_angle_r", "ankle_angle_r"):
+                j = self.sk.index(nm) - 6
+                P[j, :] = -k * (Qj[j, :] - Qj[j, 0])
+        return P
 
     def _add_arm_swing(self, add, sup):
         """The paper's full-body case fixes the elbows at the start (and, by symmetry, the end): at right

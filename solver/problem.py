@@ -47,6 +47,11 @@ class SolverOptions(BaseModel):
                               "rolling contact line (sole compliance)")
     yaw_moment_per_newton_m: float = Field(0.02, ge=0.0, le=0.1, description="|free yaw moment| <= this x "
                                            "normal force (ZYM, eqs. 26-27, relaxed from exactly zero)")
+    soft_landing: bool = Field(True, description="ground force starts from zero at strike (the foot's "
+                               "contact point already lands at zero velocity, eq. 24): no impulsive impact "
+                               "spike, which a rigid model without heel pad cannot represent physically")
+    stance_spring_nm_per_rad_per_kg: float = Field(0.0, ge=0.0, le=20.0, description="passive (tendon-like) "
+                                                   "stiffness of the stance knee and ankle, not in the cost")
     hessian: Literal["exact", "limited-memory"] = Field("exact", description="Ipopt Hessian: exact (AD) "
                                                          "or L-BFGS")
     jit: bool = Field(False, description="compile the per-node functions with the C compiler")
