@@ -72,6 +72,48 @@ def pin_model(sk):
     return m, perm
 
 
+def pin_generalized_forces(m, perm, names, q, qd, qdd, ext=None):
+    """Pinocchio RNEA in our DOF order.  ``ext = (dof_name, F, M_O)``: a world force F and its moment
+    about the world origin M_O applied to the body moved by that DOF's joint."""
+    import pinocchio as pin
+    d = m.createData()
+    qp, vp, ap = q[perm], qd[perm], qdd[perm]
+    if ext is None:
+        tp = pin.rnea(m, d, qp, vp, ap)
+    else:
+        dof, F, M_O = ext
+        pin.forwardKinematics(m, d, qp)
+        fext = pin.StdVec_Force()
+        for _ in range(m.njoints):
+            fext.append(pin.Force.Zero())
+        jid = m.getJointId(dof)
+        fext[jid] = d.oMi[jid].actInv(pin.Force(np.asarray(F, float), np.asarray(M_O, float)))
+        tp = pin.rnea(m, d, qp, vp, ap, fext)
+    out = np.empty(len(names))
+    out[perm] = tp
+    return out
+
+
+def result_generalized_forces(result):
+    """Per sample of a result's trajectory: Pinocchio's generalized forces on the result's own URDF with
+    the reported right-foot GRF, CoP and free moment applied to the right calcaneus."""
+    import pinocchio as pin
+    m = pin.buildModelFromXML(result["model"]["urdf"])
+    m.gravity.linear = np.array(GRAVITY, float)
+    names = result["model"]["dof_names"]
+    perm = np.array([names.index(nm) for nm in list(m.names)[1:]])
+    tr = result["trajectory"]
+    q, qd, qdd = (np.array(tr[k]) for k in ("q", "qd", "qdd"))
+    F = np.array(tr["grf_n"]["right"])
+    for k in range(len(tr["time_s"])):
+        cop = tr["cop_m"]["right"][k]
+        ext = None
+        if cop is not None:
+            M_O = np.cross(np.array(cop), F[k]) + np.array([0, tr["free_moment_nm"]["right"][k], 0])
+            ext = ("subtalar_angle_r", F[k], M_O)
+        yield k, cop is not None, pin_generalized_forces(m, perm, names, q[k], qd[k], qdd[k], ext)
+
+
 def random_state(rng, n, scale=(0.4, 1.5, 4.0)):
     return (scale[0] * rng.standard_normal(n), scale[1] * rng.standard_normal(n),
             scale[2] * rng.standard_normal(n))

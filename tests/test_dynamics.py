@@ -14,7 +14,8 @@ import pinocchio as pin
 import pytest
 from scipy.integrate import solve_ivp
 
-from conftest import (S_MIRROR, evaluate_id, id_function, pin_model, random_state, skeleton)
+from conftest import (S_MIRROR, evaluate_id, id_function, pin_generalized_forces, pin_model, random_state,
+                      skeleton)
 from solver.dynamics import (center_of_mass, forward_kinematics_abc, inverse_dynamics, link_poses,
                              time_derivatives)
 from solver.model import GRAVITY, Link, Skeleton, Subject, homog, rot
@@ -128,22 +129,10 @@ def test_pendulum_static_holding_torque_is_the_gravity_moment():
 # (b) agreement with Pinocchio's RNEA on the exported URDF
 
 def pin_rnea(sk, m, perm, q, qd, qdd, ext=None):
-    d = m.createData()
-    qp, vp, ap = q[perm], qd[perm], qdd[perm]
-    if ext is None:
-        tau_p = pin.rnea(m, d, qp, vp, ap)
-    else:
+    if ext is not None:
         link, F, M_O = ext
-        pin.forwardKinematics(m, d, qp)
-        fext = pin.StdVec_Force()
-        for _ in range(m.njoints):
-            fext.append(pin.Force.Zero())
-        jid = m.getJointId(sk.dof_names[link])
-        fext[jid] = d.oMi[jid].actInv(pin.Force(F, M_O))
-        tau_p = pin.rnea(m, d, qp, vp, ap, fext)
-    tau = np.empty(sk.nq)
-    tau[perm] = tau_p
-    return tau
+        ext = (sk.dof_names[link], F, M_O)
+    return pin_generalized_forces(m, perm, sk.dof_names, q, qd, qdd, ext)
 
 
 @pytest.mark.parametrize("model", MODELS)

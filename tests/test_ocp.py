@@ -11,7 +11,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from conftest import S_MIRROR, pin_model
+from conftest import S_MIRROR, pin_generalized_forces, pin_model
 from solver.model import GRAVITY
 from solver.ocp import Transcription, make_grid
 from solver.problem import RunningProblem
@@ -60,22 +60,11 @@ def states(make, tr, seed):
 
 def rnea(tr, pinm, q, qd, qdd, ext=None):
     """Pinocchio RNEA in our DOF order; ext = (link, F, M_O) world force and moment about O."""
-    m, perm, d = pinm
-    qp, vp, ap = q[perm], qd[perm], qdd[perm]
-    if ext is None:
-        tp = pin.rnea(m, d, qp, vp, ap)
-    else:
+    m, perm, _ = pinm
+    if ext is not None:
         link, F, M_O = ext
-        pin.forwardKinematics(m, d, qp)
-        fext = pin.StdVec_Force()
-        for _ in range(m.njoints):
-            fext.append(pin.Force.Zero())
-        jid = m.getJointId(tr.sk.dof_names[link])
-        fext[jid] = d.oMi[jid].actInv(pin.Force(F, M_O))
-        tp = pin.rnea(m, d, qp, vp, ap, fext)
-    tau = np.empty(tr.nq)
-    tau[perm] = tp
-    return tau
+        ext = (tr.sk.dof_names[link], F, M_O)
+    return pin_generalized_forces(m, perm, tr.sk.dof_names, q, qd, qdd, ext)
 
 
 def link_frame(tr, pinm, q, qd, link):

@@ -8,7 +8,7 @@ import pytest
 from runpredict.cli import main as cli_main
 from solver.problem import RunningProblem, SolverOptions
 from solver.solve import solve
-from solver.urdf import to_urdf
+from conftest import result_generalized_forces
 
 
 @pytest.fixture(scope="module")
@@ -65,31 +65,14 @@ def test_trajectory_layout(short_run):
 def test_support_samples_obey_the_urdf_equations_of_motion(short_run):
     """Whatever the iterate, in support q, qd, qdd, tau and the reported GRF/CoP/free moment satisfy the
     exported URDF's dynamics (Pinocchio rnea with the GRF applied to the right calcaneus)."""
-    import pinocchio as pin
-
     _, sol, _ = short_run
     d = sol.to_dict()
-    m = pin.buildModelFromXML(d["model"]["urdf"])
-    m.gravity.linear = np.array([0, -9.81, 0])
-    data = m.createData()
-    names = d["model"]["dof_names"]
-    perm = [names.index(nm) for nm in list(m.names)[1:]]
-    tr = d["trajectory"]
-    q, qd, qdd, tau = (np.array(tr[k]) for k in ("q", "qd", "qdd", "tau"))
-    F = np.array(tr["grf_n"]["right"])
-    foot = m.getJointId("subtalar_angle_r")
+    tau = np.array(d["trajectory"]["tau"])
     W = d["model"]["total_mass_kg"] * 9.81
     checked = 0
-    for k, on in enumerate(tr["contact"]["right"]):
-        if not on or tr["cop_m"]["right"][k] is None:
+    for k, loaded, gen in result_generalized_forces(d):
+        if not loaded:
             continue
-        cop = np.array(tr["cop_m"]["right"][k])
-        M_O = np.cross(cop, F[k]) + np.array([0, tr["free_moment_nm"]["right"][k], 0])
-        pin.forwardKinematics(m, data, q[k, perm])
-        fext = [pin.Force.Zero() for _ in range(m.njoints)]
-        fext[foot] = data.oMi[foot].actInv(pin.Force(F[k], M_O))
-        gen = np.empty(len(names))
-        gen[perm] = pin.rnea(m, data, q[k, perm], qd[k, perm], qdd[k, perm], fext)
         assert np.max(np.abs(gen[:6])) < 1e-7 * W
         assert np.allclose(gen[6:], tau[k], atol=1e-7 * W)
         checked += 1
