@@ -200,11 +200,11 @@ class Transcription:
         com_d, _ = time_derivatives(com, ca.vertcat(x, prm), ca.vertcat(xd, ca.DM.zeros(3)),
                                     ca.vertcat(xdd, ca.DM.zeros(3)))
         self.n_g_contact = g_contact.numel()
-        import os
-        opts = {"max_num_dir": int(os.environ.get("RP_MAX_DIR", "64"))}
+        # jit compiles the node functions and the derivative functions CasADi derives from them (slow to
+        # compile today: see bench/RESULTS.md); off by default.
+        opts = {}
         if o.jit:
-            opts.update({"jit": True, "compiler": "shell",
-                         "jit_options": {"flags": [os.environ.get("RP_OPT", "-O1")], "verbose": False}})
+            opts.update({"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"], "verbose": False}})
         self.f_sup = ca.Function(
             "support_node", [qj, qdj, qddj, a3, prm],
             [q, qd, qdd, tau[6:], F, M, g_contact, heights, com, com_d, contact_w],
