@@ -284,6 +284,14 @@ class Transcription:
         return V[0][:nj], V[1][:nj], V[2][:nj], ca.vertcat(V[0][nj], V[1][nj], V[2][nj])
 
     # ---------------------------------------------------------------------------------------------
+    def _stack_nodes(self, S, Fv):
+        """Lifted node layout from spline values [value, rate, acceleration]: support rows
+        (qj, qdj, qddj, alpha, alphad, alphadd), flight rows (th, thd, thdd, qj, qdj, qddj)."""
+        nj = self.nj
+        Zs = ca.vertcat(S[0][:nj, :], S[1][:nj, :], S[2][:nj, :], S[0][nj, :], S[1][nj, :], S[2][nj, :])
+        Zf = ca.vertcat(Fv[0][:3, :], Fv[1][:3, :], Fv[2][:3, :], Fv[0][3:, :], Fv[1][3:, :], Fv[2][3:, :])
+        return Zs, Zf
+
     def lifted_sizes(self):
         Ks, Kf = len(self.grid.t_sup), len(self.grid.t_fl)
         return (3 * self.nj + 3) * Ks, (9 + 3 * self.nj) * Kf, 6
@@ -293,12 +301,10 @@ class Transcription:
         X = ca.DM(x_design)
         Ps, Pf, prm = self.unpack(X)
         S, Fv = self.phase_values(Ps, Pf)
-        nj = self.nj
         gr = self.grid
         S = [S[d] * gr.t_s ** d for d in range(3)]
         Fv = [Fv[d] * gr.t_f ** d for d in range(3)]
-        Zs = ca.vertcat(S[0][:nj, :], S[1][:nj, :], S[2][:nj, :], S[0][nj, :], S[1][nj, :], S[2][nj, :])
-        Zf = ca.vertcat(Fv[0][:3, :], Fv[1][:3, :], Fv[2][:3, :], Fv[0][3:, :], Fv[1][3:, :], Fv[2][3:, :])
+        Zs, Zf = self._stack_nodes(S, Fv)
         _, _, to = self.evaluate(X)
         return np.concatenate([np.asarray(x_design).ravel(), np.array(ca.vec(Zs)).ravel(),
                                np.array(ca.vec(Zf)).ravel(), np.array(ca.vertcat(to["com"], to["com_d"])).ravel()])
@@ -336,10 +342,9 @@ class Transcription:
         ts_, tf_ = gr.t_s, gr.t_f
         Ss = [S[d] * ts_ ** d for d in range(3)]
         Ff = [Fv[d] * tf_ ** d for d in range(3)]
-        add(Zs - ca.vertcat(Ss[0][:nj, :], Ss[1][:nj, :], Ss[2][:nj, :], Ss[0][nj, :], Ss[1][nj, :], Ss[2][nj, :]),
-            0.0, 0.0, "lift_support")
-        add(Zf - ca.vertcat(Ff[0][:3, :], Ff[1][:3, :], Ff[2][:3, :], Ff[0][3:, :], Ff[1][3:, :], Ff[2][3:, :]),
-            0.0, 0.0, "lift_flight")
+        Zs_spline, Zf_spline = self._stack_nodes(Ss, Ff)
+        add(Zs - Zs_spline, 0.0, 0.0, "lift_support")
+        add(Zf - Zf_spline, 0.0, 0.0, "lift_flight")
         sc_s = ca.DM(np.concatenate([np.ones(nj), np.full(nj, 1 / ts_), np.full(nj, 1 / ts_ ** 2),
                                      [1.0, 1 / ts_, 1 / ts_ ** 2]]))
         sc_f = ca.DM(np.concatenate([np.ones(3), np.full(3, 1 / tf_), np.full(3, 1 / tf_ ** 2), np.ones(nj),

@@ -163,6 +163,7 @@ def _warm_vector(tr: Transcription, previous: dict) -> np.ndarray:
 def _result(tr: Transcription, x: np.ndarray, problem: RunningProblem) -> dict:
     sk, gr = tr.sk, tr.grid
     X = ca.DM(x)
+    Ps, Pf, prm = tr.unpack(X)
     t = gr.t
     in_sup = gr.sample_in_support
     t_sup, t_fl = t[in_sup], t[~in_sup]
@@ -212,8 +213,7 @@ def _result(tr: Transcription, x: np.ndarray, problem: RunningProblem) -> dict:
         "trajectory": traj,
         "stride": _stride(tr, traj),
         "checks": _checks(tr, X, traj),
-        "design": {"Ps": _lists(np.array(tr.unpack(X)[0])), "Pf": _lists(np.array(tr.unpack(X)[1])),
-                   "prm": _lists(np.array(tr.unpack(X)[2]).ravel())},
+        "design": {"Ps": _lists(np.array(Ps)), "Pf": _lists(np.array(Pf)), "prm": _lists(np.array(prm).ravel())},
     }
     return data
 
