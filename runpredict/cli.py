@@ -1,4 +1,5 @@
-"""``runpredict`` command line: ``solve`` a running step, ``plot`` the paper's figures from results.
+"""``runpredict`` command line: ``solve`` a running step, ``plot`` the paper's figures from results,
+``export`` a result (CSV, OpenSim, BVH, URDF; see :mod:`web.exports.command`).
 
 Exit codes of ``solve``: 0 solved, 2 invalid input (the message names the field and its range),
 3 the solver did not converge (the result is still written, marked as failed).
@@ -121,6 +122,8 @@ def main(argv=None) -> int:
     pl.add_argument("results", nargs="+", help="result JSON files (first = reference, e.g. normal, then backpack)")
     pl.add_argument("--out-dir", default="plots")
     pl.set_defaults(func=cmd_plot)
+    from web.exports.command import add_export_command  # logic lives in web/exports/command.py
+    add_export_command(sub)
     a = p.parse_args(argv)
     return a.func(a)
 
