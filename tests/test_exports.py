@@ -464,5 +464,8 @@ def test_export_errors_name_the_field(normal):
         export(result, "fbx")
     with pytest.raises(ExportError, match="fps"):
         to_bvh(result, fps=0)
+    with pytest.raises(ExportError, match="takes no option fps"):
+        export(result, "csv", fps=30)
+    assert export(result, "bvh", fps=50.0, unit="m") == to_bvh(result, fps=50.0, unit="m").encode()
     with pytest.raises(ExportError, match="not found"):
         load_result("/nonexistent/result.json")

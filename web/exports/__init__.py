@@ -1,8 +1,8 @@
 """Exports of a result to formats that other tools read.
 
-Each format is a pure function ``render(result: dict) -> bytes`` of the result JSON (no solver, no
-server): an HTTP endpoint or the ``runpredict export`` subcommand is a thin wrapper around
-:func:`export`.
+Each format is a pure function ``render(result: dict, **options) -> bytes`` of the result JSON (no
+solver, no server): an HTTP endpoint or the ``runpredict export`` subcommand is a thin wrapper around
+:func:`export` (only ``bvh`` takes options: ``fps``, ``unit``).
 
 =========  ==========================================  ==============================================
 format     what                                        module
@@ -34,8 +34,9 @@ class Format:
     name: str
     media_type: str
     suffix: str                       # file name ending, with the dot
-    render: Callable[[dict], bytes]
+    render: Callable[..., bytes]      # render(result, **options)
     description: str
+    options: tuple = ()               # names of the keyword options render takes
 
 
 def _csv(result):
@@ -48,9 +49,9 @@ def _opensim(result):
     return to_opensim_zip(result)
 
 
-def _bvh(result):
-    from .bvh import to_bvh
-    return to_bvh(result).encode()
+def _bvh(result, fps=None, unit="cm"):
+    from .bvh import DEFAULT_FPS, to_bvh
+    return to_bvh(result, fps=DEFAULT_FPS if fps is None else fps, unit=unit).encode()
 
 
 def _urdf(result):
@@ -62,17 +63,22 @@ FORMATS = {
     "csv": Format("csv", "text/csv", ".csv", _csv, "one wide table of the stride (SI units, degrees)"),
     "opensim": Format("opensim", "application/zip", ".zip", _opensim,
                       "OpenSim model (.osim), kinematics and ground reaction .mot, ExternalLoads .xml"),
-    "bvh": Format("bvh", "application/octet-stream", ".bvh", _bvh, "BioVision hierarchy and motion"),
+    "bvh": Format("bvh", "application/octet-stream", ".bvh", _bvh, "BioVision hierarchy and motion",
+                  ("fps", "unit")),
     "urdf": Format("urdf", "application/xml", ".urdf", _urdf, "the solver's URDF (y-up world)"),
 }
 
 
-def export(result: dict, fmt: str) -> bytes:
+def export(result: dict, fmt: str, **options) -> bytes:
     """Render ``result`` in format ``fmt`` (a key of :data:`FORMATS`); raises :class:`ExportError`."""
     if fmt not in FORMATS:
         raise ExportError(f"unknown export format {fmt!r}; choose one of {sorted(FORMATS)}")
+    unknown = sorted(set(options) - set(FORMATS[fmt].options))
+    if unknown:
+        raise ExportError(f"format {fmt!r} takes no option {', '.join(unknown)} "
+                          f"(it takes: {', '.join(FORMATS[fmt].options) or 'none'})")
     check_result(result)
-    return FORMATS[fmt].render(result)
+    return FORMATS[fmt].render(result, **options)
 
 
 def load_result(path) -> dict:

@@ -99,6 +99,8 @@ def check_result(result) -> None:
     if not isinstance(_get(result, "model.urdf"), str):
         raise ExportError("result 'model.urdf' must be a string")
     stride(result)
+    from ._tree import build_tree  # the kinematic tree: URDF and segments agree
+    build_tree(result)
 
 
 def stride(result: dict) -> Stride:

@@ -114,12 +114,6 @@ class Tree:
     def dof_names(self):
         return [l.name for l in self.links]
 
-    def body_index(self, name: str) -> int:
-        for i, b in enumerate(self.bodies):
-            if b.name == name:
-                return i
-        raise KeyError(name)
-
     def link_poses(self, q) -> list:
         """World 4x4 pose of every link frame for configuration ``q`` (solver DOF order)."""
         X = []
@@ -132,14 +126,6 @@ class Tree:
             Xp = np.eye(4) if L.parent < 0 else X[L.parent]
             X.append(Xp @ L.X_origin @ M)
         return X
-
-    def body_poses(self, q) -> list:
-        X = self.link_poses(q)
-        return [X[b.link] @ b.X_link_body for b in self.bodies]
-
-    def segment_poses(self, q) -> list:
-        X = self.link_poses(q)
-        return [X[s.link] @ s.X_link_seg for s in self.segments]
 
 
 def _floats(text, n):
@@ -171,8 +157,10 @@ def _parse_urdf(urdf: str, dof_names: list):
         kind = j.get("type")
         if kind not in ("revolute", "prismatic"):
             raise ExportError(f"result 'model.urdf': joint {name!r} has type {kind!r}")
-        parent = j.find("parent").get("link")
-        child = j.find("child").get("link")
+        if j.find("parent") is None or j.find("child") is None:
+            raise ExportError(f"result 'model.urdf': joint {name!r} needs <parent> and <child>")
+        parent = j.find("parent").get("link", "")
+        child = j.find("child").get("link", "")
         if child != f"{name}_link":
             raise ExportError(f"result 'model.urdf': joint {name!r} moves {child!r}, expected '{name}_link'")
         if parent == "world":
@@ -217,7 +205,7 @@ def _joint_ok(links, chain) -> bool:
     nr, nt = kinds.count("revolute"), kinds.count("prismatic")
     if nr > 3 or nt > 3:
         return False
-    if "prismatic" in kinds[kinds.index("revolute"):] if "revolute" in kinds else False:
+    if "revolute" in kinds and "prismatic" in kinds[kinds.index("revolute"):]:
         return False
     return all(np.allclose(links[i].X_origin[:3, 3], 0.0, atol=1e-12) for i in chain[1:])
 

@@ -26,14 +26,13 @@ def add_export_command(subparsers) -> None:
 
 
 def run_export(a) -> int:
-    from . import FORMATS, ExportError, load_result
-    from .bvh import to_bvh
+    from . import FORMATS, ExportError, export, load_result
 
     fmt = FORMATS[a.format]
     out = a.out or os.path.splitext(a.result)[0] + fmt.suffix
     try:
         result = load_result(a.result)
-        data = to_bvh(result, fps=a.fps, unit=a.unit).encode() if a.format == "bvh" else fmt.render(result)
+        data = export(result, a.format, **({"fps": a.fps, "unit": a.unit} if a.format == "bvh" else {}))
     except ExportError as e:
         print(f"runpredict export: {e}", file=sys.stderr)
         return EXIT_INVALID

@@ -10,16 +10,18 @@ Files (fixed names, flat; OpenSim 4 XML, ``Version="40000"``)
     ``CustomJoint`` whose ``SpatialTransform`` holds the group's rotations (``rotation1..3``, intrinsic,
     in the solver's row order) and translations (``translation1..3``) about the exact axes of the
     solver's DH rows, each a ``LinearFunction`` (slope 1) of a ``Coordinate`` named after the solver's
-    DOF, with its range from the joint limits.  Where a group cannot be one CustomJoint (``full55``'s
-    clavicle: the shoulder's centre is offset from it) a massless body closes the first joint
-    (``clav_protraction_r_link``).  Gravity ``(0, -9.81, 0)`` (the solver's; OpenSim's default is -9.80665).
+    DOF, with its range from the joint limits and its default value the stride's first sample.  Where
+    a group cannot be one CustomJoint (``full55``'s clavicle: the shoulder's centre is offset from it)
+    a massless body closes the first joint (``clav_protraction_r_link``).  Gravity ``(0, -9.81, 0)`` (the solver's; OpenSim's default is -9.80665).
 ``kinematics.mot``
     ``time`` and every coordinate, rotations in degrees (``inDegrees=yes``), translations in metres.
 ``grf.mot``
     Per foot ``ground_force_{r,l}_v{x,y,z}`` (N), the CoP ``ground_force_{r,l}_p{x,y,z}`` (m) and the free
     moment ``ground_torque_{r,l}_{x,y,z}`` (N m, only y is non-zero), all in the ground frame.  While a
     foot carries no load its force and torque are 0 and its CoP holds the nearest loaded value (so that
-    OpenSim's interpolation of the point has no jumps).
+    OpenSim's interpolation of the point has no jumps).  "No load" means no CoP in the result: the
+    touchdown instant, and, in unconverged results only, contact samples whose normal force is not
+    positive; the result carries no ground moment for those, so no load can be exported for them.
 ``external_loads.xml``
     Two ``ExternalForce``: the right and left ground reactions applied to ``calcn_r`` / ``calcn_l`` at the
     CoP, force, point and torque expressed in ground.
