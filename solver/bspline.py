@@ -96,12 +96,23 @@ def fit_control_points(knots: np.ndarray, s, values, degree: int = DEGREE) -> np
     return P
 
 
-def fit_constrained(knots, s, values, rows, targets, degree: int = DEGREE) -> np.ndarray:
-    """Least-squares control points subject to exact linear conditions ``rows @ P = targets`` (KKT)."""
+def fit_constrained(knots, s, values, rows, targets, degree: int = DEGREE, accel_weight: float = 0.0) -> np.ndarray:
+    """Least-squares control points subject to exact linear conditions ``rows @ P = targets`` (KKT).
+
+    ``accel_weight`` adds ``accel_weight * integral over [0, 1] of (d2/ds2 spline)^2`` to the fit, which
+    keeps the profile from wiggling where the data and the conditions disagree."""
     B = basis_matrix(knots, s, 0, degree)
     n = B.shape[1]
     rows = np.atleast_2d(rows)
-    K = np.block([[B.T @ B, rows.T], [rows, np.zeros((len(rows), len(rows)))]])
+    A = B.T @ B
+    if accel_weight > 0:
+        xg, wg = np.polynomial.legendre.leggauss(8)
+        brk = np.unique(knots)
+        for a, b in zip(brk[:-1], brk[1:]):
+            sq = 0.5 * (b - a) * xg + 0.5 * (a + b)
+            D2 = basis_matrix(knots, sq, 2, degree)
+            A = A + accel_weight * 0.5 * (b - a) * (D2.T * wg) @ D2
+    K = np.block([[A, rows.T], [rows, np.zeros((len(rows), len(rows)))]])
     rhs = np.vstack([B.T @ np.asarray(values, float), np.atleast_2d(targets)])
     sol = np.linalg.lstsq(K, rhs, rcond=None)[0]
     return sol[:n]

@@ -52,9 +52,14 @@ from .contact import ALPHA_REF, Sole
 from .dynamics import center_of_mass, chain_transform, inverse_dynamics, link_poses, time_derivatives
 from .anthropometry import HIP_JOINT_HALF_SPACING_FRAC as A_HIP
 from .model import GRAVITY, Skeleton, build_skeleton
+from .guess import fit_support
+from .nodal import NodeGroup, build_nodal
 from .problem import RunningProblem
 
 ALPHA_BOUNDS = (-1.2, 0.6)
+STANCE_SPRING_DOFS = ("knee_angle_r", "ankle_angle_r")   # passive springs of the stance leg
+QD_MAX = 50.0      # rad/s, safety bound of the lifted joint rates (human running peaks ~20-25 rad/s)
+QDD_MAX = 5000.0   # rad/s^2, safety bound of the lifted joint accelerations
 F_MIN_BW = 0.05              # minimum normal force during support (body weights), take-off excepted   # foot pitch on the sole: pivot on the ball (heel up) .. heel strike
 
 
@@ -231,6 +236,7 @@ class Transcription:
             [qf, qdf, qddf, tau_f[6:], tau_f[3:6] / W, heights_f, F_f, M_f],
             ["th", "thd", "thdd", "qj", "qdj", "qddj", "c_to", "v_to", "tt"],
             ["q", "qd", "qdd", "tau", "rot_residual", "heights", "grf", "m_o"], opts)
+        self._build_nlp_node_functions()
 
     # ---------------------------------------------------------------------------------------------
     def sizes(self):
@@ -310,12 +316,14 @@ class Transcription:
                                np.array(ca.vec(Zf)).ravel(), np.array(ca.vertcat(to["com"], to["com_d"])).ravel()])
 
     def build(self):
-        """Returns (nlp dict, lbx, ubx, lbg, ubg, g_names).
+        """Returns ``(nlp, lbx, ubx, lbg, ubg, g_names, derivative_options)``.
 
         The NLP is *lifted*: the per-node inputs (q, qd, qdd of every node, and the take-off COM state)
         are extra variables tied to the control points by linear equalities, so that every nonlinear
-        constraint depends on one node's variables only.  Derivatives then have block structure and
-        cost a few node-function sweeps instead of one per design variable.
+        term depends on one node's variables only, and the constraints and the cost are linear in the
+        node functions' outputs.  That makes it a nodal NLP (:mod:`solver.nodal`): its exact gradient,
+        Jacobian and Lagrangian Hessian are assembled from per-node derivative functions
+        (``derivative_options`` are the matching ``nlpsol`` options).
         """
         sk, nj, gr = self.sk, self.nj, self.grid
         nd = sum(self.sizes())
@@ -327,15 +335,7 @@ class Transcription:
         Zf = ca.reshape(X[nd + a:nd + a + b], 9 + 3 * nj, Kf)
         cv = X[nd + a + b:]
         S, Fv = self.phase_values(Ps, Pf)
-        g, lbg, ubg, names = [], [], [], []
-
-        def add(expr, lo, hi, name):
-            expr = ca.vec(expr)
-            g.append(expr)
-            k = expr.numel()
-            lbg.append(np.broadcast_to(lo, k).astype(float))
-            ubg.append(np.broadcast_to(hi, k).astype(float))
-            names.extend([name] * k)
+        lbg, ubg, names = [], [], []
 
         # lifting (linear).  The lifted rates are stored in phase-normalized time (d/ds, d2/ds2), which
         # keeps all lifted variables O(1) for Ipopt; the node functions get them back in d/dt.
@@ -343,97 +343,174 @@ class Transcription:
         Ss = [S[d] * ts_ ** d for d in range(3)]
         Ff = [Fv[d] * tf_ ** d for d in range(3)]
         Zs_spline, Zf_spline = self._stack_nodes(Ss, Ff)
-        add(Zs - Zs_spline, 0.0, 0.0, "lift_support")
-        add(Zf - Zf_spline, 0.0, 0.0, "lift_flight")
         sc_s = ca.DM(np.concatenate([np.ones(nj), np.full(nj, 1 / ts_), np.full(nj, 1 / ts_ ** 2),
                                      [1.0, 1 / ts_, 1 / ts_ ** 2]]))
         sc_f = ca.DM(np.concatenate([np.ones(3), np.full(3, 1 / tf_), np.full(3, 1 / tf_ ** 2), np.ones(nj),
                                      np.full(nj, 1 / tf_), np.full(nj, 1 / tf_ ** 2)]))
-        Zs = Zs * ca.repmat(sc_s, 1, Ks)
-        Zf = Zf * ca.repmat(sc_f, 1, Kf)
-        par = ("thread", self.problem.options.threads) if self.problem.options.threads > 1 else ("serial",)
-        sup = self.f_sup.map(Ks, *par)(Zs[:nj, :], Zs[nj:2 * nj, :], Zs[2 * nj:3 * nj, :], Zs[3 * nj:, :],
-                                 ca.repmat(prm, 1, Ks))
-        sup = dict(zip(self.f_sup.name_out(), sup))
-        fl = self.f_fl.map(Kf, *par)(Zf[0:3, :], Zf[3:6, :], Zf[6:9, :], Zf[9:9 + nj, :], Zf[9 + nj:9 + 2 * nj, :],
-                               Zf[9 + 2 * nj:, :], ca.repmat(cv[:3], 1, Kf), ca.repmat(cv[3:], 1, Kf),
-                               ca.DM(gr.t_fl - gr.t_s).T)
-        fl = dict(zip(self.f_fl.name_out(), fl))
-        to = {k: v[:, -1] for k, v in sup.items()}       # the last support node is take-off (t_s)
-        add(cv - ca.vertcat(to["com"], to["com_d"]), 0.0, 0.0, "takeoff_com_state")
+        Zs_t = Zs * ca.repmat(sc_s, 1, Ks)
+        Zf_t = Zf * ca.repmat(sc_f, 1, Kf)
+        rest = ca.vertcat(*[Zs_t[sk.index(nm) - 6, 0] for nm in STANCE_SPRING_DOFS])
+        groups = [
+            NodeGroup("support", self.n_sup, [Zs_t[:nj, :], Zs_t[nj:2 * nj, :], Zs_t[2 * nj:3 * nj, :],
+                                              Zs_t[3 * nj:, :], ca.repmat(prm, 1, Ks), ca.repmat(rest, 1, Ks)], 6),
+            NodeGroup("flight", self.n_fl, [Zf_t[0:3, :], Zf_t[3:6, :], Zf_t[6:9, :], Zf_t[9:9 + nj, :],
+                                            Zf_t[9 + nj:9 + 2 * nj, :], Zf_t[9 + 2 * nj:, :],
+                                            ca.repmat(cv[:3], 1, Kf), ca.repmat(cv[3:], 1, Kf),
+                                            ca.DM(gr.t_fl - gr.t_s).T], 8),
+        ]
 
-        # support: contact wrench physics and clearance (CoP rules at all nodes but strike/take-off)
-        soft = self.problem.options.soft_landing
-        add(sup["g_contact"][:, 1:-1] if soft else sup["g_contact"][:, :-1], 0.0, np.inf, "contact")
-        add(sup["heights"], 0.0, np.inf, "clearance_support")
-        add(to["grf"] / self.weight, 0.0, 0.0, "takeoff_zero_grf")
-        if soft:  # the force builds up from zero at strike (no impulsive impact, see SolverOptions)
-            add(sup["grf"][:, 0] / self.weight, 0.0, 0.0, "strike_zero_grf")
-        # flight: rotational equations of motion, clearance
-        add(fl["rot_residual"], 0.0, 0.0, "flight_dynamics")
-        add(fl["heights"][:, 1:], 0.0, np.inf, "clearance_flight")
-        # take-off continuity (C2): joints from the splines, pelvis angles from the support side
-        for d in range(3):
-            add(S[d][:nj, -1] - Fv[d][3:, 0], 0.0, 0.0, f"takeoff_joint_c{d}")
-        add(to["q"][3:6] - Zf[0:3, 0], 0.0, 0.0, "takeoff_pelvis_c0")
-        add(to["qd"][3:6] - Zf[3:6, 0], 0.0, 0.0, "takeoff_pelvis_c1")
-        add(to["qdd"][3:6] - Zf[6:9, 0], 0.0, 0.0, "takeoff_pelvis_c2")
-        # periodic, left/right symmetric end state (end = mirrored start moved one step forward)
-        Mi, Ms = sk.mirror_index, sk.mirror_sign
-        q0, qd0 = sup["q"][:, 0], sup["qd"][:, 0]
-        qT, qdT = fl["q"][:, -1], fl["qd"][:, -1]
-        shift = np.zeros(self.nq)
-        shift[0] = self.timing.step_length_m
-        q0m = ca.vertcat(*[Ms[i] * q0[int(Mi[i])] for i in range(self.nq)]) + shift
-        qd0m = ca.vertcat(*[Ms[i] * qd0[int(Mi[i])] for i in range(self.nq)])
-        add(qT - q0m, 0.0, 0.0, "symmetry_q")
-        add(qdT - qd0m, 0.0, 0.0, "symmetry_qd")
-        add(q0[0], 0.0, 0.0, "origin")
-        if self.problem.arm_swing and self.problem.model == "full55":
-            self._add_arm_swing(add, sup)
+        def assemble(X_, outputs):
+            sup, fl = outputs
+            g = []
 
-        # cost: integral of tau^T tau (eq. 23), in (body weight x 1 m)^2, trapezoid on the nodes
-        ws, wf = _trapezoid_weights(gr.t_sup), _trapezoid_weights(gr.t_fl)
-        Ws = self.weight
-        tau_sup = sup["tau"] - self.passive_torque(Zs[:nj, :])
-        J = (ca.sum2(ca.sum1((tau_sup / Ws) ** 2) * ca.DM(ws).T)
-             + ca.sum2(ca.sum1((fl["tau"] / Ws) ** 2) * ca.DM(wf).T)) / gr.T
+            def add(expr, lo, hi, name):
+                expr = ca.vec(expr)
+                g.append(expr)
+                k = expr.numel()
+                lbg.append(np.broadcast_to(lo, k).astype(float))
+                ubg.append(np.broadcast_to(hi, k).astype(float))
+                names.extend([name] * k)
 
+            add(Zs - Zs_spline, 0.0, 0.0, "lift_support")
+            add(Zf - Zf_spline, 0.0, 0.0, "lift_flight")
+            to = {k: v[:, -1] for k, v in sup.items()}       # the last support node is take-off (t_s)
+            add(cv - ca.vertcat(to["com"], to["com_d"]), 0.0, 0.0, "takeoff_com_state")
+            # support: contact wrench physics and clearance (CoP rules at all nodes but strike/take-off)
+            soft = self.problem.options.soft_landing
+            add(sup["g_contact"][:, 1:-1] if soft else sup["g_contact"][:, :-1], 0.0, np.inf, "contact")
+            add(sup["heights"], 0.0, np.inf, "clearance_support")
+            add(to["grf"] / self.weight, 0.0, 0.0, "takeoff_zero_grf")
+            if soft:  # the force builds up from zero at strike (no impulsive impact, see SolverOptions)
+                add(sup["grf"][:, 0] / self.weight, 0.0, 0.0, "strike_zero_grf")
+            # flight: rotational equations of motion (at the nodes of flight_dynamics_nodes), clearance
+            add(fl["rot_residual"][:, self.flight_dynamics_nodes()], 0.0, 0.0, "flight_dynamics")
+            add(fl["heights"][:, 1:], 0.0, np.inf, "clearance_flight")
+            # take-off continuity (C2): joints from the splines, pelvis angles from the support side
+            for d in range(3):
+                add(S[d][:nj, -1] - Fv[d][3:, 0], 0.0, 0.0, f"takeoff_joint_c{d}")
+            add(to["q"][3:6] - Zf_t[0:3, 0], 0.0, 0.0, "takeoff_pelvis_c0")
+            add(to["qd"][3:6] - Zf_t[3:6, 0], 0.0, 0.0, "takeoff_pelvis_c1")
+            add(to["qdd"][3:6] - Zf_t[6:9, 0], 0.0, 0.0, "takeoff_pelvis_c2")
+            # periodic, left/right symmetric end state (end = mirrored start moved one step forward)
+            Mi, Ms = sk.mirror_index, sk.mirror_sign
+            q0, qd0 = sup["q"][:, 0], sup["qd"][:, 0]
+            qT, qdT = fl["q"][:, -1], fl["qd"][:, -1]
+            shift = np.zeros(self.nq)
+            shift[0] = self.timing.step_length_m
+            q0m = ca.vertcat(*[Ms[i] * q0[int(Mi[i])] for i in range(self.nq)]) + shift
+            qd0m = ca.vertcat(*[Ms[i] * qd0[int(Mi[i])] for i in range(self.nq)])
+            add(qT - q0m, 0.0, 0.0, "symmetry_q")
+            add(qdT - qd0m, 0.0, 0.0, "symmetry_qd")
+            add(q0[0], 0.0, 0.0, "origin")
+            if "elbows" in sup:
+                # the paper's full-body case: at right strike the right elbow is behind the trunk and
+                # the left one in front (counter-rotation); fore-aft in the pelvis frame
+                amp = 0.10 * self.problem.height_m
+                add(sup["elbows"][0, 0], -amp - 0.02, -amp + 0.02, "elbow_start_right")
+                add(sup["elbows"][1, 0], amp - 0.02, amp + 0.02, "elbow_start_left")
+            # cost: integral of the active joint torques squared (eq. 23), in (body weight x 1 m)^2,
+            # trapezoid on the nodes (each node's cost output is sum(((tau - tau_passive) / W)^2))
+            ws, wf = _trapezoid_weights(gr.t_sup), _trapezoid_weights(gr.t_fl)
+            J = (ca.mtimes(sup["cost"], ca.DM(ws)) + ca.mtimes(fl["cost"], ca.DM(wf))) / gr.T
+            return J, ca.vertcat(*g)
+
+        o = self.problem.options
+        par = ("thread", o.threads) if o.threads > 1 else ("serial",)
+        nlp, dopts = build_nodal(X, groups, assemble, par)
         lbx, ubx = self._bounds()
-        inf = np.full(a + b + c, np.inf)
-        nlp = {"x": X, "f": J, "g": ca.vertcat(*g)}
-        return (nlp, np.concatenate([lbx, -inf]), np.concatenate([ubx, inf]), np.concatenate(lbg),
-                np.concatenate(ubg), names)
+        lbl, ubl = self._lifted_bounds()
+        return (nlp, np.concatenate([lbx, lbl]), np.concatenate([ubx, ubl]), np.concatenate(lbg),
+                np.concatenate(ubg), names, dopts)
 
-    def passive_torque(self, Qj):
-        """Tendon-like springs of the stance knee and ankle during support (option
-        ``stance_spring_nm_per_rad_per_kg``): tau_passive = -k (q - q_strike).  They carry part of the
-        joint moment at no cost; ``tau`` in the result stays the net joint moment (active + passive)."""
-        k = self.problem.options.stance_spring_nm_per_rad_per_kg * self.sk.total_mass
-        P = ca.MX.zeros(Qj.shape) if isinstance(Qj, ca.MX) else ca.DM.zeros(Qj.shape)
-        if k > 0:
-            for nm in ("knee_angle_r", "ankle_angle_r"):
-                j = self.sk.index(nm) - 6
-                P[j, :] = -k * (Qj[j, :] - Qj[j, 0])
-        return P
+    def flight_dynamics_nodes(self):
+        """Flight nodes where the rotational equations of motion are imposed: take-off, landing and
+        evenly spread between, ``n_ctrl_flight - 2`` in all.  Imposing them at every flight sample
+        over-samples the flight splines: the constraint Jacobian becomes numerically rank deficient
+        (smallest singular value ~3e-8 of the row-normalized equality Jacobian at the initial guess
+        with 14 nodes, ~2e-4 with 6) and Ipopt's multipliers blow up.  The fine-grid audit in the
+        result (``checks``) reports the residual between nodes."""
+        Kf = len(self.grid.t_fl)
+        m = min(Kf, max(2, self.nf - 2))
+        return sorted(set(np.round(np.linspace(0, Kf - 1, m)).astype(int).tolist()))
 
-    def _add_arm_swing(self, add, sup):
-        """The paper's full-body case fixes the elbows at the start (and, by symmetry, the end): at right
-        strike the right elbow is behind the trunk and the left one in front (counter-rotation)."""
+    def _elbows(self, q):
+        """Fore-aft position of each elbow relative to the pelvis origin, in the pelvis frame (m)."""
         sk = self.sk
-        qs = ca.MX.sym("q", self.nq)
-        Rs, ps = link_poses(sk, qs)
+        Rs, ps = link_poses(sk, q)
         pel = next(sg for sg in sk.segments if sg.name == "pelvis")
         rel = []
         for side in ("r", "l"):
             l, p = sk.anchors[f"elbow_{side}"]
             e = ps[l] + ca.mtimes(Rs[l], ca.DM(p)) - ps[pel.link]
-            rel.append(ca.mtimes(Rs[pel.link].T, e)[0])   # fore-aft in the pelvis frame
-        f = ca.Function("elbows", [qs], [ca.vertcat(*rel)])
-        x = f(sup["q"][:, 0])
-        amp = 0.10 * self.problem.height_m
-        add(x[0], -amp - 0.02, -amp + 0.02, "elbow_start_right")
-        add(x[1], amp - 0.02, amp + 0.02, "elbow_start_left")
+            rel.append(ca.mtimes(Rs[pel.link].T, e)[0])
+        return ca.vertcat(*rel)
+
+    def _passive(self, qj, q_rest=None):
+        """Passive joint moments (N m) carried at no cost, so that the cost is on the active part
+        ``tau - tau_passive`` while ``tau`` in the result stays the net joint moment:
+        * metatarsophalangeal joints, both feet, always: ``-k_mtp q`` (toe flexors and plantar fascia,
+          option ``mtp_stiffness_nm_per_rad_per_kg``).  The toes carry no ground load in this model, so
+          without it the toe angle would be undetermined (a flat direction of the cost);
+        * in support, if ``q_rest`` (the strike angles) is given: tendon-like springs of the stance knee
+          and ankle, ``-k (q - q_rest)`` (option ``stance_spring_nm_per_rad_per_kg``)."""
+        o, sk, m = self.problem.options, self.sk, self.sk.total_mass
+        P = [ca.SX(0)] * self.nj
+        for nm in ("mtp_angle_r", "mtp_angle_l"):
+            j = sk.index(nm) - 6
+            P[j] = -o.mtp_stiffness_nm_per_rad_per_kg * m * qj[j]
+        if q_rest is not None and o.stance_spring_nm_per_rad_per_kg > 0:
+            for i, nm in enumerate(STANCE_SPRING_DOFS):
+                j = sk.index(nm) - 6
+                P[j] = P[j] - o.stance_spring_nm_per_rad_per_kg * m * (qj[j] - q_rest[i])
+        return ca.vertcat(*P)
+
+    def _build_nlp_node_functions(self):
+        """The node functions of the NLP: the outputs the constraints use and the node's cost
+        ``sum(((tau - tau_passive) / W)^2)`` (see :meth:`build`)."""
+        W = self.weight
+        f = self.f_sup
+        ins = f.sx_in()
+        q_rest = ca.SX.sym("q_rest", len(STANCE_SPRING_DOFS))
+        o = dict(zip(f.name_out(), f.call(ins)))
+        names = ["q", "qd", "qdd", "grf", "g_contact", "heights", "com", "com_d"]
+        outs = [o[k] for k in names]
+        if self.problem.arm_swing and self.problem.model == "full55":
+            names.append("elbows")
+            outs.append(self._elbows(o["q"]))
+        cost = ca.sumsqr((o["tau"] - self._passive(ins[0], q_rest)) / W)
+        self.n_sup = ca.Function("support_nlp_node", [*ins, q_rest], outs + [cost],
+                                 [*f.name_in(), "q_rest"], names + ["cost"])
+        f = self.f_fl
+        ins = f.sx_in()
+        o = dict(zip(f.name_out(), f.call(ins)))
+        names = ["q", "qd", "rot_residual", "heights"]
+        cost = ca.sumsqr((o["tau"] - self._passive(ins[3])) / W)
+        self.n_fl = ca.Function("flight_nlp_node", ins, [o[k] for k in names] + [cost], f.name_in(),
+                                names + ["cost"])
+
+    def _lifted_bounds(self):
+        """Bounds of the lifted node variables: angles within the joint limits (already implied by the
+        control points' bounds), rates within +-QD_MAX and accelerations within +-QDD_MAX (safety
+        bounds far beyond human running, so that no Newton step can run away along a weakly determined
+        direction), the take-off COM state within a generous box."""
+        sk, nj, gr = self.sk, self.nj, self.grid
+        lo, hi = sk.lower(), sk.upper()
+        Ks, Kf = len(gr.t_sup), len(gr.t_fl)
+        ts_, tf_ = gr.t_s, gr.t_f
+        us = np.concatenate([hi[6:], np.full(nj, QD_MAX * ts_), np.full(nj, QDD_MAX * ts_ ** 2),
+                             [ALPHA_BOUNDS[1], QD_MAX * ts_, QDD_MAX * ts_ ** 2]])
+        ls = np.concatenate([lo[6:], np.full(nj, -QD_MAX * ts_), np.full(nj, -QDD_MAX * ts_ ** 2),
+                             [ALPHA_BOUNDS[0], -QD_MAX * ts_, -QDD_MAX * ts_ ** 2]])
+        uf = np.concatenate([hi[3:6], np.full(3, QD_MAX * tf_), np.full(3, QDD_MAX * tf_ ** 2), hi[6:],
+                             np.full(nj, QD_MAX * tf_), np.full(nj, QDD_MAX * tf_ ** 2)])
+        lf = np.concatenate([lo[3:6], np.full(3, -QD_MAX * tf_), np.full(3, -QDD_MAX * tf_ ** 2), lo[6:],
+                             np.full(nj, -QD_MAX * tf_), np.full(nj, -QDD_MAX * tf_ ** 2)])
+        H = self.problem.height_m
+        L = self.timing.step_length_m
+        uc = np.array([L + 1.0, 1.2 * H, 0.5, 15.0, 10.0, 5.0])
+        lc = np.array([-1.0, 0.2 * H, -0.5, -5.0, -10.0, -5.0])
+        return (np.concatenate([np.tile(ls, Ks), np.tile(lf, Kf), lc]),
+                np.concatenate([np.tile(us, Ks), np.tile(uf, Kf), uc]))
 
     def _bounds(self):
         sk, nj = self.sk, self.nj
@@ -491,6 +568,15 @@ class Transcription:
         sup, _, to = self.evaluate(ca.DM(x0))
         x0[len(x0) - 3] = -float(sup["q"][0, 0])          # foot placed so that the pelvis starts at x = 0
         Ps = np.array(self.unpack(ca.DM(x0))[0])
+        # support phase adjusted so that the pelvis moves like the COM of an ideal run (solver.guess)
+        Ps, prm = fit_support(self, Ps, np.array(self.unpack(ca.DM(x0))[2]).ravel())
+        # strictly inside the bounds (Ipopt would push a point on a bound inwards and so break the
+        # lifting equalities of the start point)
+        margin = 1e-3 * (ubx - lbx)
+        x0 = np.clip(self.pack(Ps, Pf0, prm), lbx + margin, ubx - margin)
+        sup, _, to = self.evaluate(ca.DM(x0))
+        x0[len(x0) - 3] -= float(sup["q"][0, 0])          # pelvis exactly at x = 0 at strike
+        Ps = np.array(self.unpack(ca.DM(x0))[0])
         sup, _, to = self.evaluate(ca.DM(x0))
         # flight splines: least squares on the patterns, with C2 take-off continuity and the symmetric
         # end state (q, qd) imposed exactly, so the guess already satisfies the linear conditions
@@ -504,6 +590,7 @@ class Transcription:
         rows = np.array(B + Bend)
         targets = np.array(start + [qT[3:], qdT[3:]])
         vals = np.column_stack([np.linspace(start[0][:3], qT[3:6], len(tf)), Qf])
-        Pf = bspline.fit_constrained(self.knots_f, (tf - gr.t_s) / gr.t_f, vals, rows, targets).T
-        x0 = np.clip(self.pack(Ps, Pf, np.array(self.unpack(ca.DM(x0))[2]).ravel()), lbx, ubx)
+        Pf = bspline.fit_constrained(self.knots_f, (tf - gr.t_s) / gr.t_f, vals, rows, targets,
+                                     accel_weight=1.0).T
+        x0 = np.clip(self.pack(Ps, Pf, np.array(self.unpack(ca.DM(x0))[2]).ravel()), lbx + margin, ubx - margin)
         return x0

@@ -52,6 +52,9 @@ class SolverOptions(BaseModel):
                                "spike, which a rigid model without heel pad cannot represent physically")
     stance_spring_nm_per_rad_per_kg: float = Field(0.0, ge=0.0, le=20.0, description="passive (tendon-like) "
                                                    "stiffness of the stance knee and ankle, not in the cost")
+    mtp_stiffness_nm_per_rad_per_kg: float = Field(0.15, ge=0.0, le=5.0, description="passive stiffness "
+                                                   "of the toe (metatarsophalangeal) joints, not in the cost: "
+                                                   "the unloaded toes are otherwise undetermined")
     hessian: Literal["exact", "limited-memory"] = Field("exact", description="Ipopt Hessian: exact (AD) "
                                                          "or L-BFGS")
     jit: bool = Field(False, description="compile the per-node functions with the C compiler")

@@ -111,14 +111,18 @@ def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]
     """Solve one running step; never raises for a solver failure (the result carries the status)."""
     t0 = time.perf_counter()
     tr = Transcription(problem)
-    nlp, lbx, ubx, lbg, ubg, gnames = tr.build()
+    nlp, lbx, ubx, lbg, ubg, gnames, derivatives = tr.build()
     o = problem.options
     cb = _IterationCallback(nlp["x"].numel(), nlp["g"].numel(), progress)
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
             "ipopt.max_iter": o.max_iter, "ipopt.max_wall_time": o.max_wall_time_s,
             "ipopt.tol": o.tol, "ipopt.constr_viol_tol": o.constr_viol_tol,
             "ipopt.linear_solver": "mumps", "iteration_callback": cb,
+            # start where the guess is (it is strictly inside the bounds and satisfies the lifting)
+            "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6,
             "ipopt.mu_strategy": "adaptive", "ipopt.hessian_approximation": o.hessian}
+    # exact derivatives assembled node by node (solver.nodal); CasADi's own would be the same, slower
+    opts.update({k: v for k, v in derivatives.items() if o.hessian == "exact" or k != "hess_lag"})
     solver = ca.nlpsol("running", "ipopt", nlp, opts)
     cb.solver = solver
     x0 = tr.lift(tr.initial_guess() if warm_start is None else _warm_vector(tr, warm_start))

@@ -256,7 +256,7 @@ def test_initial_guess_within_bounds_and_lift_is_consistent(tr):
     assert x0.shape == lbx.shape == ubx.shape == (sum(tr.sizes()),)
     assert np.all(np.isfinite(x0))
     assert np.all(x0 >= lbx) and np.all(x0 <= ubx)
-    nlp, lbx_full, ubx_full, lbg, ubg, names = tr.build()
+    nlp, lbx_full, ubx_full, lbg, ubg, names, _ = tr.build()
     X = tr.lift(x0)
     assert X.shape == (nlp["x"].numel(),) == lbx_full.shape == ubx_full.shape
     np.testing.assert_array_equal(X[:len(x0)], x0)

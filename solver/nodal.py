@@ -1,0 +1,126 @@
+"""Exact derivatives of a *nodal* NLP, assembled from small per-node derivative functions.
+
+An NLP is nodal when every nonlinearity sits in a node function evaluated independently at each node:
+
+    u_k = P_k x + c_k                 (node inputs: linear in the NLP variables x)
+    y_k = phi(u_k)                    (one SX node function per group, the same at every node of the group)
+    f   = c_x^T x + sum_k c_k^T y_k   (objective: linear in x and the node outputs)
+    g   = A_x x + sum_k A_k y_k + b   (constraints: linear in x and the node outputs)
+
+Then, with J_k = d phi / d u (u_k) and mu_k = A_k^T lam_g + lam_f c_k,
+
+    grad f  = c_x + sum_k P_k^T J_k^T c_k
+    jac g   = A_x + sum_k A_k J_k P_k
+    hess L  = sum_k P_k^T  hess_u (mu_k^T phi)(u_k)  P_k          (L = lam_f f + lam_g^T g)
+
+Each node's Jacobian and Lagrangian Hessian are symbolic SX functions of that node alone (a few tens
+of inputs), mapped over the nodes; the constant sparse matrices P, A and c are read off the linear
+assembly once.  CasADi's automatic Hessian of the same NLP colours the whole Lagrangian and runs one
+forward-over-reverse sweep of every node function per colour through its MX virtual machine; this is
+the same exact Hessian (``tests/test_nodal.py`` checks it against CasADi's) at a fraction of the cost.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["NodeGroup", "build_nodal"]
+
+
+@dataclass
+class NodeGroup:
+    """``fn`` (an SX Function with column-vector inputs/outputs) evaluated at ``K`` nodes.
+
+    ``args[i]`` is the i-th input over the nodes (size_in(i)[0] x K): an MX expression linear in x for
+    the first ``n_var`` inputs, a numeric matrix for the rest (constants such as node times)."""
+    name: str
+    fn: ca.Function
+    args: Sequence
+    n_var: int
+
+    @property
+    def K(self):
+        return int(self.args[0].shape[1])
+
+
+def _constant(expr, syms, what):
+    if any(ca.depends_on(expr, s) for s in syms):
+        raise ValueError(f"nodal NLP: {what} is not linear")
+    return ca.Function("c", syms, [expr])(*[ca.DM.zeros(s.sparsity()) for s in syms])
+
+
+def _blockdiag(M, ncol):
+    return ca.diagcat(*ca.horzsplit(M, ncol))
+
+
+def build_nodal(x: ca.MX, groups: Sequence[NodeGroup],
+                assemble: Callable[[ca.MX, list], tuple], parallel: tuple = ("serial",)):
+    """Returns ``(nlp, options)`` for ``ca.nlpsol``: ``nlp = {x, f, g}`` and the options
+    ``grad_f``, ``jac_g``, ``hess_lag`` computed node by node.
+
+    ``assemble(x, outputs)`` gets, per group, a dict output-name -> (n x K) symbol and returns
+    ``(f, g)``, both linear in x and in the outputs (checked)."""
+    node = []
+    for gr in groups:
+        fn = gr.fn
+        u = fn.sx_in()
+        outs = fn.call(u)
+        y = ca.vertcat(*[ca.vec(o) for o in outs])
+        uvar = ca.vertcat(*[ca.vec(v) for v in u[:gr.n_var]])
+        mu = ca.SX.sym("mu", y.numel())
+        nu = uvar.numel()
+        F = ca.Function(f"{gr.name}_y", u, [y])
+        FJ = ca.Function(f"{gr.name}_jac", u, [ca.jacobian(y, uvar)])
+        FH = ca.Function(f"{gr.name}_hess", [*u, mu], [ca.hessian(ca.dot(mu, y), uvar)[0]])
+        Uvar = ca.vertcat(*gr.args[:gr.n_var])
+        P = _constant(ca.jacobian(ca.vec(Uvar), x), [x], f"input map of {gr.name}")
+        Ysym = ca.MX.sym(f"Y_{gr.name}", y.numel(), gr.K)
+        names, rows, r = fn.name_out(), {}, 0
+        for i, nm in enumerate(names):
+            n = fn.size_out(i)[0] * fn.size_out(i)[1]
+            rows[nm] = Ysym[r:r + n, :]
+            r += n
+        node.append(dict(gr=gr, F=F, FJ=FJ, FH=FH, P=ca.sparsify(P), nu=nu, ny=y.numel(), Ysym=Ysym,
+                         rows=rows))
+
+    f_lin, g_lin = assemble(x, [nd["rows"] for nd in node])
+    syms = [x] + [nd["Ysym"] for nd in node]
+    A_x = ca.sparsify(_constant(ca.jacobian(g_lin, x), syms, "constraint assembly"))
+    c_x = ca.sparsify(_constant(ca.gradient(f_lin, x), syms, "objective assembly"))
+    for nd in node:
+        Yv = ca.vec(nd["Ysym"])
+        nd["A"] = ca.sparsify(_constant(ca.jacobian(g_lin, Yv), syms, "constraint assembly"))
+        nd["c"] = ca.sparsify(_constant(ca.gradient(f_lin, Yv), syms, "objective assembly"))
+    L = ca.Function("assemble", syms, [f_lin, g_lin])
+
+    def mapped(fun, nd, *extra):
+        gr = nd["gr"]
+        return fun.map(gr.K, *parallel)(*gr.args, *extra)
+
+    Y = [mapped(nd["F"], nd) for nd in node]
+    f, g = L(x, *Y)
+    nlp = {"x": x, "f": f, "g": g}
+
+    p = ca.MX.sym("p", 0)
+    jac = ca.MX(A_x)
+    grad = ca.MX(c_x)
+    for nd in node:
+        BD = _blockdiag(mapped(nd["FJ"], nd), nd["nu"])
+        JP = ca.mtimes(BD, nd["P"])
+        jac = jac + ca.mtimes(nd["A"], JP)
+        grad = grad + ca.mtimes(JP.T, nd["c"])
+    jac_g = ca.Function("nodal_jac_g", [x, p], [g, jac], ["x", "p"], ["g", "jac_g_x"])
+    grad_f = ca.Function("nodal_grad_f", [x, p], [f, grad], ["x", "p"], ["f", "grad_f_x"])
+
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
+    H = ca.MX(x.numel(), x.numel())
+    for nd in node:
+        mu = ca.reshape(ca.mtimes(nd["A"].T, lam_g) + lam_f * nd["c"], nd["ny"], nd["gr"].K)
+        BD = _blockdiag(mapped(nd["FH"], nd, mu), nd["nu"])
+        H = H + ca.mtimes(nd["P"].T, ca.mtimes(BD, nd["P"]))
+    hess = ca.Function("nodal_hess_lag", [x, p, lam_f, lam_g], [ca.triu(H)],
+                       ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+    return nlp, {"grad_f": grad_f, "jac_g": jac_g, "hess_lag": hess}
