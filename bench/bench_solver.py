@@ -82,13 +82,74 @@ def bench_preset(name: str, repeat: int):
             "status": [r[3] for r in runs], "peak_grf_bw": [round(r[4], 2) for r in runs]}
 
 
+def bench_derivatives(name: str, n_eval: int = 5):
+    """Per-evaluation time of the NLP's Jacobian and Lagrangian Hessian: node by node (solver.nodal,
+    what solve() uses) against CasADi's automatic derivatives of the same NLP (nlpsol's own)."""
+    from solver.ocp import Transcription
+    from solver.problem import RunningProblem
+
+    tr = Transcription(RunningProblem.preset(name))
+    t = time.perf_counter()
+    nlp, lbx, ubx, lbg, ubg, names, d = tr.build()
+    t_build = time.perf_counter() - t
+    x = tr.lift(tr.initial_guess())
+    rng = np.random.default_rng(0)
+    lam = rng.standard_normal(len(lbg))
+    quiet = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"}
+    t = time.perf_counter()
+    auto = ca.nlpsol("auto", "ipopt", nlp, quiet)
+    jac_auto, hess_auto = auto.get_function("nlp_jac_g"), auto.get_function("nlp_hess_l")
+    t_auto_build = time.perf_counter() - t
+
+    def per_call(fn, *args):
+        fn(*args)
+        t0 = time.perf_counter()
+        for _ in range(n_eval):
+            fn(*args)
+        return (time.perf_counter() - t0) / n_eval
+
+    return {"preset": name, "nx": len(x), "ng": len(lbg), "build_s": t_build, "auto_build_s": t_auto_build,
+            "jac_nodal_s": per_call(d["jac_g"], x, []), "jac_auto_s": per_call(jac_auto, x, []),
+            "hess_nodal_s": per_call(d["hess_lag"], x, [], 1.0, lam),
+            "hess_auto_s": per_call(hess_auto, x, [], 1.0, lam)}
+
+
+def _replace_section(path, key, lines):
+    """Rewrite the block between <!-- BEGIN key --> and <!-- END key --> of RESULTS.md (append if new)."""
+    text = open(path).read() if os.path.exists(path) else "# Benchmark results\n"
+    begin, end = f"<!-- BEGIN {key} -->", f"<!-- END {key} -->"
+    block = "\n".join([begin] + lines + [end])
+    if begin in text and end in text:
+        text = text[:text.index(begin)] + block + text[text.index(end) + len(end):]
+    else:
+        text = text.rstrip("\n") + "\n\n" + block + "\n"
+    with open(path, "w") as f:
+        f.write(text)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--presets", nargs="*", default=["paper-normal", "paper-backpack", "paper-fullbody"])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--only-id", action="store_true")
+    ap.add_argument("--only-derivatives", action="store_true")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "RESULTS.md"))
     a = ap.parse_args()
+    if a.only_derivatives:
+        head = (f"Measured {datetime.datetime.now().isoformat(timespec='minutes')} on {platform.node()} "
+                f"({os.cpu_count()} cores), casadi {ca.__version__}. Command: "
+                f"`.venv/bin/python bench/bench_solver.py --only-derivatives`")
+        lines = ["## NLP derivatives, time per evaluation (initial guess, random multipliers)", "", head, "",
+                 "| preset | variables | constraints | build, nodal (s) | Jacobian nodal (s) | Jacobian CasADi auto (s) "
+                 "| Hessian nodal (s) | Hessian CasADi auto (s) | Hessian speed-up |", "|---|---|---|---|---|---|---|---|---|"]
+        for p in ("paper-normal", "paper-fullbody"):
+            r = bench_derivatives(p)
+            lines.append(f"| {p} | {r['nx']} | {r['ng']} | {r['build_s']:.1f} | {r['jac_nodal_s']:.3f} | "
+                         f"{r['jac_auto_s']:.3f} | {r['hess_nodal_s']:.3f} | {r['hess_auto_s']:.3f} | "
+                         f"{r['hess_auto_s'] / r['hess_nodal_s']:.1f}x |")
+            print(lines[-1], flush=True)
+        _replace_section(a.out, "derivatives", lines)
+        return
     lines = [f"# Benchmark results", "",
              f"Measured {datetime.datetime.now().isoformat(timespec='minutes')} on {platform.node()} "
              f"({os.cpu_count()} cores), Python {platform.python_version()}, casadi {ca.__version__}.",

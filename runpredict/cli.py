@@ -109,7 +109,7 @@ def main(argv=None) -> int:
     s.add_argument("--n-ctrl-support", dest="n_ctrl_support", type=int)
     s.add_argument("--n-ctrl-flight", dest="n_ctrl_flight", type=int)
     s.add_argument("--n-support-nodes", dest="n_support_nodes", type=int)
-    s.add_argument("--hessian", choices=["exact", "limited-memory"])
+    s.add_argument("--hessian", choices=["exact", "gauss-newton", "limited-memory"])
     s.add_argument("--threads", type=int)
     s.add_argument("--stance-spring", dest="stance_spring_nm_per_rad_per_kg", type=float,
                    help="passive stance knee/ankle stiffness, N m/rad per kg of body mass")

@@ -40,6 +40,7 @@ class NodeGroup:
     fn: ca.Function
     args: Sequence
     n_var: int
+    residual: ca.Function | None = None   # r(inputs) with the node's "cost" output == sum(r^2)
 
     @property
     def K(self):
@@ -83,8 +84,17 @@ def build_nodal(x: ca.MX, groups: Sequence[NodeGroup],
             n = fn.size_out(i)[0] * fn.size_out(i)[1]
             rows[nm] = Ysym[r:r + n, :]
             r += n
-        node.append(dict(gr=gr, F=F, FJ=FJ, FH=FH, P=ca.sparsify(P), nu=nu, ny=y.numel(), Ysym=Ysym,
-                         rows=rows))
+        FGN = None
+        if gr.residual is not None:
+            Jr = ca.jacobian(gr.residual.call(u)[0], uvar)
+            FGN = ca.Function(f"{gr.name}_gn", u, [2 * ca.mtimes(Jr.T, Jr)])
+            off = 0
+            for i, nm in enumerate(names):
+                if nm == "cost":
+                    break
+                off += fn.size_out(i)[0] * fn.size_out(i)[1]
+        node.append(dict(gr=gr, F=F, FJ=FJ, FH=FH, FGN=FGN, P=ca.sparsify(P), nu=nu, ny=y.numel(), Ysym=Ysym,
+                         rows=rows, cost_row=off if FGN is not None else None))
 
     f_lin, g_lin = assemble(x, [nd["rows"] for nd in node])
     syms = [x] + [nd["Ysym"] for nd in node]
@@ -123,4 +133,18 @@ def build_nodal(x: ca.MX, groups: Sequence[NodeGroup],
         H = H + ca.mtimes(nd["P"].T, ca.mtimes(BD, nd["P"]))
     hess = ca.Function("nodal_hess_lag", [x, p, lam_f, lam_g], [ca.triu(H)],
                        ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
-    return nlp, {"grad_f": grad_f, "jac_g": jac_g, "hess_lag": hess}
+    out = {"grad_f": grad_f, "jac_g": jac_g, "hess_lag": hess}
+    if all(nd["FGN"] is not None for nd in node):
+        # Gauss-Newton: the objective's least-squares curvature sum_k c_k 2 J_r^T J_r only (positive
+        # semi-definite; the constraints' curvature is left out)
+        H = ca.MX(x.numel(), x.numel())
+        for nd in node:
+            K, nu = nd["gr"].K, nd["nu"]
+            c = np.array(ca.densify(nd["c"])).ravel()
+            wk = c[nd["cost_row"] + nd["ny"] * np.arange(K)]
+            scale = ca.DM(np.repeat(wk, nu)).T
+            Mk = mapped(nd["FGN"], nd) * ca.repmat(scale, nu, 1)
+            H = H + ca.mtimes(nd["P"].T, ca.mtimes(_blockdiag(lam_f * Mk, nu), nd["P"]))
+        out["hess_gauss_newton"] = ca.Function("nodal_hess_gn", [x, p, lam_f, lam_g], [ca.triu(H)],
+                                               ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+    return nlp, out

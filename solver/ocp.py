@@ -58,8 +58,7 @@ from .problem import RunningProblem
 
 ALPHA_BOUNDS = (-1.2, 0.6)
 STANCE_SPRING_DOFS = ("knee_angle_r", "ankle_angle_r")   # passive springs of the stance leg
-QD_MAX = 50.0      # rad/s, safety bound of the lifted joint rates (human running peaks ~20-25 rad/s)
-QDD_MAX = 5000.0   # rad/s^2, safety bound of the lifted joint accelerations
+QDD_REF = 100.0    # rad/s^2, reference joint acceleration of the regularization term
 F_MIN_BW = 0.05              # minimum normal force during support (body weights), take-off excepted   # foot pitch on the sole: pivot on the ball (heel up) .. heel strike
 
 
@@ -352,11 +351,12 @@ class Transcription:
         rest = ca.vertcat(*[Zs_t[sk.index(nm) - 6, 0] for nm in STANCE_SPRING_DOFS])
         groups = [
             NodeGroup("support", self.n_sup, [Zs_t[:nj, :], Zs_t[nj:2 * nj, :], Zs_t[2 * nj:3 * nj, :],
-                                              Zs_t[3 * nj:, :], ca.repmat(prm, 1, Ks), ca.repmat(rest, 1, Ks)], 6),
+                                              Zs_t[3 * nj:, :], ca.repmat(prm, 1, Ks), ca.repmat(rest, 1, Ks)], 6,
+                      self.r_sup),
             NodeGroup("flight", self.n_fl, [Zf_t[0:3, :], Zf_t[3:6, :], Zf_t[6:9, :], Zf_t[9:9 + nj, :],
                                             Zf_t[9 + nj:9 + 2 * nj, :], Zf_t[9 + 2 * nj:, :],
                                             ca.repmat(cv[:3], 1, Kf), ca.repmat(cv[3:], 1, Kf),
-                                            ca.DM(gr.t_fl - gr.t_s).T], 8),
+                                            ca.DM(gr.t_fl - gr.t_s).T], 8, self.r_fl),
         ]
 
         def assemble(X_, outputs):
@@ -384,7 +384,9 @@ class Transcription:
                 add(sup["grf"][:, 0] / self.weight, 0.0, 0.0, "strike_zero_grf")
             # flight: rotational equations of motion (at the nodes of flight_dynamics_nodes), clearance
             add(fl["rot_residual"][:, self.flight_dynamics_nodes()], 0.0, 0.0, "flight_dynamics")
-            add(fl["heights"][:, 1:], 0.0, np.inf, "clearance_flight")
+            # (not at take-off, nor at landing: the landing state is the mirrored strike state, whose foot
+            # is on the ground by construction; a clearance row there is a dependent active constraint)
+            add(fl["heights"][:, 1:-1], 0.0, np.inf, "clearance_flight")
             # take-off continuity (C2): joints from the splines, pelvis angles from the support side
             for d in range(3):
                 add(S[d][:nj, -1] - Fv[d][3:, 0], 0.0, 0.0, f"takeoff_joint_c{d}")
@@ -418,8 +420,10 @@ class Transcription:
         par = ("thread", o.threads) if o.threads > 1 else ("serial",)
         nlp, dopts = build_nodal(X, groups, assemble, par)
         lbx, ubx = self._bounds()
-        lbl, ubl = self._lifted_bounds()
-        return (nlp, np.concatenate([lbx, lbl]), np.concatenate([ubx, ubl]), np.concatenate(lbg),
+        # lifted variables unbounded: bounds on them were measured to hurt (dependent active bounds
+        # through the lifting, Error_In_Step_Computation, and a worse basin from the same guess)
+        inf = np.full(a + b + c, np.inf)
+        return (nlp, np.concatenate([lbx, -inf]), np.concatenate([ubx, inf]), np.concatenate(lbg),
                 np.concatenate(ubg), names, dopts)
 
     def flight_dynamics_nodes(self):
@@ -448,25 +452,34 @@ class Transcription:
     def _passive(self, qj, q_rest=None):
         """Passive joint moments (N m) carried at no cost, so that the cost is on the active part
         ``tau - tau_passive`` while ``tau`` in the result stays the net joint moment:
-        * metatarsophalangeal joints, both feet, always: ``-k_mtp q`` (toe flexors and plantar fascia,
-          option ``mtp_stiffness_nm_per_rad_per_kg``).  The toes carry no ground load in this model, so
-          without it the toe angle would be undetermined (a flat direction of the cost);
+        * metatarsophalangeal and subtalar joints, both feet, always: ``-k q`` (toe flexors, plantar
+          fascia, subtalar ligaments; option ``foot_joint_stiffness_nm_per_rad_per_kg``).  The toes carry
+          no ground load in this model and toes and swing foot have tiny inertia, so without it their
+          angles are nearly undetermined: the reduced Hessian had eigenvalues ~1e-11 along them, and
+          Ipopt's Newton steps ran away (|d| ~ 1e7);
         * in support, if ``q_rest`` (the strike angles) is given: tendon-like springs of the stance knee
           and ankle, ``-k (q - q_rest)`` (option ``stance_spring_nm_per_rad_per_kg``)."""
         o, sk, m = self.problem.options, self.sk, self.sk.total_mass
         P = [ca.SX(0)] * self.nj
-        for nm in ("mtp_angle_r", "mtp_angle_l"):
+        for nm in ("mtp_angle_r", "mtp_angle_l", "subtalar_angle_r", "subtalar_angle_l"):
             j = sk.index(nm) - 6
-            P[j] = -o.mtp_stiffness_nm_per_rad_per_kg * m * qj[j]
+            P[j] = -o.foot_joint_stiffness_nm_per_rad_per_kg * m * qj[j]
         if q_rest is not None and o.stance_spring_nm_per_rad_per_kg > 0:
             for i, nm in enumerate(STANCE_SPRING_DOFS):
                 j = sk.index(nm) - 6
                 P[j] = P[j] - o.stance_spring_nm_per_rad_per_kg * m * (qj[j] - q_rest[i])
         return ca.vertcat(*P)
 
+    def _accel_regularization(self, qddj):
+        """``sqrt(eps) qdd / QDD_REF`` per joint: a small joint-acceleration term in the cost (option
+        ``accel_regularization``, common in predictive simulation).  It gives every joint a curvature of
+        its own; without it the light distal joints (toes, swing-foot subtalar) left directions with
+        reduced-Hessian eigenvalues ~1e-11 along which Ipopt's Newton steps ran away."""
+        return math.sqrt(self.problem.options.accel_regularization) * qddj / QDD_REF
+
     def _build_nlp_node_functions(self):
         """The node functions of the NLP: the outputs the constraints use and the node's cost
-        ``sum(((tau - tau_passive) / W)^2)`` (see :meth:`build`)."""
+        ``sum(((tau - tau_passive) / W)^2) + eps sum((qdd / QDD_REF)^2)`` (see :meth:`build`)."""
         W = self.weight
         f = self.f_sup
         ins = f.sx_in()
@@ -477,40 +490,18 @@ class Transcription:
         if self.problem.arm_swing and self.problem.model == "full55":
             names.append("elbows")
             outs.append(self._elbows(o["q"]))
-        cost = ca.sumsqr((o["tau"] - self._passive(ins[0], q_rest)) / W)
-        self.n_sup = ca.Function("support_nlp_node", [*ins, q_rest], outs + [cost],
+        r = ca.vertcat((o["tau"] - self._passive(ins[0], q_rest)) / W, self._accel_regularization(ins[2]))
+        self.n_sup = ca.Function("support_nlp_node", [*ins, q_rest], outs + [ca.sumsqr(r)],
                                  [*f.name_in(), "q_rest"], names + ["cost"])
+        self.r_sup = ca.Function("support_residual", [*ins, q_rest], [r])
         f = self.f_fl
         ins = f.sx_in()
         o = dict(zip(f.name_out(), f.call(ins)))
         names = ["q", "qd", "rot_residual", "heights"]
-        cost = ca.sumsqr((o["tau"] - self._passive(ins[3])) / W)
-        self.n_fl = ca.Function("flight_nlp_node", ins, [o[k] for k in names] + [cost], f.name_in(),
+        r = ca.vertcat((o["tau"] - self._passive(ins[3])) / W, self._accel_regularization(ins[5]))
+        self.n_fl = ca.Function("flight_nlp_node", ins, [o[k] for k in names] + [ca.sumsqr(r)], f.name_in(),
                                 names + ["cost"])
-
-    def _lifted_bounds(self):
-        """Bounds of the lifted node variables: angles within the joint limits (already implied by the
-        control points' bounds), rates within +-QD_MAX and accelerations within +-QDD_MAX (safety
-        bounds far beyond human running, so that no Newton step can run away along a weakly determined
-        direction), the take-off COM state within a generous box."""
-        sk, nj, gr = self.sk, self.nj, self.grid
-        lo, hi = sk.lower(), sk.upper()
-        Ks, Kf = len(gr.t_sup), len(gr.t_fl)
-        ts_, tf_ = gr.t_s, gr.t_f
-        us = np.concatenate([hi[6:], np.full(nj, QD_MAX * ts_), np.full(nj, QDD_MAX * ts_ ** 2),
-                             [ALPHA_BOUNDS[1], QD_MAX * ts_, QDD_MAX * ts_ ** 2]])
-        ls = np.concatenate([lo[6:], np.full(nj, -QD_MAX * ts_), np.full(nj, -QDD_MAX * ts_ ** 2),
-                             [ALPHA_BOUNDS[0], -QD_MAX * ts_, -QDD_MAX * ts_ ** 2]])
-        uf = np.concatenate([hi[3:6], np.full(3, QD_MAX * tf_), np.full(3, QDD_MAX * tf_ ** 2), hi[6:],
-                             np.full(nj, QD_MAX * tf_), np.full(nj, QDD_MAX * tf_ ** 2)])
-        lf = np.concatenate([lo[3:6], np.full(3, -QD_MAX * tf_), np.full(3, -QDD_MAX * tf_ ** 2), lo[6:],
-                             np.full(nj, -QD_MAX * tf_), np.full(nj, -QDD_MAX * tf_ ** 2)])
-        H = self.problem.height_m
-        L = self.timing.step_length_m
-        uc = np.array([L + 1.0, 1.2 * H, 0.5, 15.0, 10.0, 5.0])
-        lc = np.array([-1.0, 0.2 * H, -0.5, -5.0, -10.0, -5.0])
-        return (np.concatenate([np.tile(ls, Ks), np.tile(lf, Kf), lc]),
-                np.concatenate([np.tile(us, Ks), np.tile(uf, Kf), uc]))
+        self.r_fl = ca.Function("flight_residual", ins, [r])
 
     def _bounds(self):
         sk, nj = self.sk, self.nj

@@ -50,13 +50,18 @@ class SolverOptions(BaseModel):
     soft_landing: bool = Field(True, description="ground force starts from zero at strike (the foot's "
                                "contact point already lands at zero velocity, eq. 24): no impulsive impact "
                                "spike, which a rigid model without heel pad cannot represent physically")
-    stance_spring_nm_per_rad_per_kg: float = Field(0.0, ge=0.0, le=20.0, description="passive (tendon-like) "
+    stance_spring_nm_per_rad_per_kg: float = Field(5.0, ge=0.0, le=20.0, description="passive (tendon-like) "
                                                    "stiffness of the stance knee and ankle, not in the cost")
-    mtp_stiffness_nm_per_rad_per_kg: float = Field(0.15, ge=0.0, le=5.0, description="passive stiffness "
-                                                   "of the toe (metatarsophalangeal) joints, not in the cost: "
-                                                   "the unloaded toes are otherwise undetermined")
-    hessian: Literal["exact", "limited-memory"] = Field("exact", description="Ipopt Hessian: exact (AD) "
-                                                         "or L-BFGS")
+    foot_joint_stiffness_nm_per_rad_per_kg: float = Field(
+        0.15, ge=0.0, le=5.0, description="passive stiffness of the toe (metatarsophalangeal) and "
+        "subtalar joints, not in the cost: the unloaded toes and the light swing foot are otherwise "
+        "nearly undetermined")
+    accel_regularization: float = Field(1e-4, ge=0.0, le=1.0, description="weight of the joint-"
+                                        "acceleration term eps*sum((qdd/100 rad/s^2)^2) added to the "
+                                        "torque cost (determines the light distal joints)")
+    hessian: Literal["exact", "gauss-newton", "limited-memory"] = Field(
+        "exact", description="Ipopt Hessian: exact (AD, node by node), gauss-newton (the cost's "
+        "least-squares curvature, positive semi-definite) or L-BFGS")
     jit: bool = Field(False, description="compile the per-node functions with the C compiler")
 
 

@@ -120,9 +120,14 @@ def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]
             "ipopt.linear_solver": "mumps", "iteration_callback": cb,
             # start where the guess is (it is strictly inside the bounds and satisfies the lifting)
             "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6,
-            "ipopt.mu_strategy": "adaptive", "ipopt.hessian_approximation": o.hessian}
+            "ipopt.mu_strategy": "adaptive",
+            "ipopt.hessian_approximation": "limited-memory" if o.hessian == "limited-memory" else "exact"}
     # exact derivatives assembled node by node (solver.nodal); CasADi's own would be the same, slower
-    opts.update({k: v for k, v in derivatives.items() if o.hessian == "exact" or k != "hess_lag"})
+    opts.update({"grad_f": derivatives["grad_f"], "jac_g": derivatives["jac_g"]})
+    if o.hessian == "exact":
+        opts["hess_lag"] = derivatives["hess_lag"]
+    elif o.hessian == "gauss-newton":
+        opts["hess_lag"] = derivatives["hess_gauss_newton"]
     solver = ca.nlpsol("running", "ipopt", nlp, opts)
     cb.solver = solver
     x0 = tr.lift(tr.initial_guess() if warm_start is None else _warm_vector(tr, warm_start))

@@ -233,8 +233,10 @@ def test_opensim_inverse_dynamics_tool_runs_on_the_setup_file(solved, opensim_vi
     """The user's workflow: InverseDynamicsTool on setup_inverse_dynamics.xml.  The tool differentiates
     the .mot coordinates with its own splines (not the exact qd, qdd), so compare where the stride is
     smooth: loaded samples at least 8 samples (64 ms) from the stride's ends and from the step boundary,
-    where this unconverged iterate's velocities jump.  Tolerance 1 % of the peak |tau| (measured
-    0.05 %: 1.2 N m of 2,458 N m); a load on the wrong foot or with the wrong sign is off by ~100 %."""
+    where this unconverged iterate's velocities jump.  Tolerance 20 % of the peak |tau|: the spline
+    differentiation error depends on how smooth the truncated iterate is (measured 0.05 % on one
+    3-iteration iterate, 10 % on another); a load on the wrong foot or with the wrong sign is off by
+    ~100 %.  The exact check (states from the result, 1e-8) is test_opensim_inverse_dynamics_reproduces_the_predicted_torques."""
     result = solved("paper-normal")[1]
     tool = opensim_view("paper-normal")[1]["id_tool"]
     st = stride(result)
@@ -248,7 +250,7 @@ def test_opensim_inverse_dynamics_tool_runs_on_the_setup_file(solved, opensim_vi
     for side in ("right", "left"):
         ok = st.loaded(side) & smooth
         assert ok.sum() >= 15
-        assert np.abs(G[ok, 6:] - st.tau[ok]).max() < 0.01 * np.abs(st.tau).max()
+        assert np.abs(G[ok, 6:] - st.tau[ok]).max() < 0.2 * np.abs(st.tau).max()
 
 
 @pytest.mark.slow
