@@ -1,0 +1,67 @@
+"""Service settings: flags of ``runpredict serve`` and ``RUNPREDICT_*`` environment variables.
+
+Precedence: explicit keyword arguments (the CLI flags) > environment > defaults.  Nothing listens off
+loopback unless ``host`` says so.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Optional
+
+from pydantic import Field, field_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+from typing_extensions import Annotated
+
+
+def _default_data_dir() -> Path:
+    return Path(os.environ.get("XDG_DATA_HOME", Path.home() / ".local" / "share")) / "runpredict"
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="RUNPREDICT_", extra="ignore", frozen=True)
+
+    # where
+    host: str = Field("127.0.0.1", description="bind address (loopback unless asked)")
+    port: int = Field(8000, ge=0, le=65535)
+    data_dir: Path = Field(default_factory=_default_data_dir, description="SQLite file lives here")
+    database_url: Optional[str] = Field(None, description="SQLAlchemy URL; default sqlite:///DATA_DIR/runpredict.db; "
+                                        "postgresql+psycopg://... for PostgreSQL")
+    # workers
+    workers: int = Field(default_factory=lambda: os.cpu_count() or 1, ge=0, le=256,
+                         description="solver worker processes (0: API only, nothing is solved here)")
+    lease_s: float = Field(30.0, gt=0.5, le=3600, description="a claimed job is owned this long without a heartbeat")
+    heartbeat_s: Optional[float] = Field(None, gt=0, description="lease renewal period (default lease_s / 5)")
+    poll_s: float = Field(0.5, gt=0, le=10, description="how often idle slots look for work and leases are reaped")
+    max_attempts: int = Field(3, ge=1, le=20, description="claims that end with a lost worker before the job fails")
+    # per-job limits
+    job_wall_time_s: float = Field(3600.0, gt=0, le=86400, description="upper bound of options.max_wall_time_s")
+    wall_time_grace_s: float = Field(120.0, ge=0, le=3600, description="hard kill at max_wall_time_s + this "
+                                     "(the NLP build and result assembly are outside Ipopt's own clock)")
+    job_memory_mb: int = Field(8192, ge=0, description="address-space cap per worker process (0: none)")
+    shutdown_grace_s: float = Field(10.0, ge=0, le=3600, description="on SIGTERM, running jobs get this long to "
+                                    "finish before they are stopped and go back to the queue")
+    # API
+    api_tokens: Annotated[tuple[str, ...], NoDecode] = Field((), description="bearer tokens (comma-separated); "
+                                                              "when set every /v1 route needs one")
+    max_body_bytes: int = Field(64 * 1024, ge=1024, le=64 * 2**20)
+    reuse_results: bool = Field(True, description="identical normalized requests may reuse a converged result")
+    migrate_on_start: bool = True
+    playback: bool = Field(True, description="start the playback server (issue 4) when it is installed")
+
+    @field_validator("api_tokens", mode="before")
+    @classmethod
+    def _split_tokens(cls, v):
+        if isinstance(v, str):
+            return tuple(t.strip() for t in v.split(",") if t.strip())
+        return tuple(v or ())
+
+    @property
+    def url(self) -> str:
+        if self.database_url:
+            return self.database_url
+        return f"sqlite:///{Path(self.data_dir).expanduser() / 'runpredict.db'}"
+
+    @property
+    def heartbeat_period_s(self) -> float:
+        return self.heartbeat_s or self.lease_s / 5
