@@ -89,6 +89,12 @@ def cmd_plot(a) -> int:
     return EXIT_OK
 
 
+def _add_service_commands(sub, solve_parser) -> None:
+    """The job service's subcommands (serve, db, submit, status, result) live in ``service.cli``."""
+    from service.cli import add_commands
+    add_commands(sub, solve_parser=solve_parser)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="runpredict", description=__doc__)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -121,6 +127,7 @@ def main(argv=None) -> int:
     pl.add_argument("results", nargs="+", help="result JSON files (first = reference, e.g. normal, then backpack)")
     pl.add_argument("--out-dir", default="plots")
     pl.set_defaults(func=cmd_plot)
+    _add_service_commands(sub, s)
     a = p.parse_args(argv)
     return a.func(a)
 

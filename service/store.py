@@ -204,11 +204,13 @@ class Store:
                 out.append(Claim(job_id, token, row.attempts, row.request_json))
         return out
 
-    def heartbeat(self, job_id: str, token: str, lease_s: float) -> tuple[bool, bool]:
-        """Renew the lease.  Returns ``(still_owner, cancel_requested)``."""
+    def heartbeat(self, job_id: str, token: str, lease_s: float, worker: Optional[str] = None) -> tuple[bool, bool]:
+        """Renew the lease (and name the worker process).  Returns ``(still_owner, cancel_requested)``."""
+        values = dict(lease_expires_at=self.now() + lease_s)
+        if worker is not None:
+            values["worker"] = worker
         with write_tx(self.engine) as conn:
-            row = conn.execute(update(Job).where(_fence(job_id, token))
-                               .values(lease_expires_at=self.now() + lease_s)
+            row = conn.execute(update(Job).where(_fence(job_id, token)).values(**values)
                                .returning(Job.cancel_requested_at)).first()
         return (row is not None, row is not None and row.cancel_requested_at is not None)
 

@@ -1,0 +1,187 @@
+"""The local executor: a supervisor thread and up to ``workers`` solver processes, one per claimed job.
+
+The supervisor (in the service process) claims a job, starts ``python -m service.worker`` for it with
+the claim (job id, lease token, normalized request) as JSON on stdin, and watches it:
+
+* the process ends by itself: it has settled the job (finished, cancelled or handed back);
+  if not (it crashed: SIGKILL, segfault, abort) the attempt is ``lost`` at once -- the job goes back
+  to the queue, or fails with ``worker_lost`` after ``max_attempts``;
+* it outlives ``max_wall_time_s + wall_time_grace_s``: SIGKILL, the job fails with ``wall_time``;
+* on shutdown no new claims are made; running attempts get ``shutdown_grace_s`` to finish, then
+  SIGTERM (they stop Ipopt and hand the job back), then SIGKILL and the hand-back is done here.
+
+Every settlement is fenced by the lease token, so whichever of worker and supervisor writes first
+wins and the other changes nothing.  The supervisor also reaps expired leases of any worker (of
+this or of a dead replica) every ``poll_s``.  One process per job keeps memory caps and kills exact.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Optional
+
+from .settings import Settings
+from .store import Claim, Store
+
+log = logging.getLogger("runpredict.pool")
+
+
+@dataclass
+class Slot:
+    claim: Claim
+    proc: subprocess.Popen
+    deadline: float
+    started: float = field(default_factory=time.monotonic)
+    killed_for: Optional[str] = None
+
+
+def _describe(rc: int) -> str:
+    if rc < 0:
+        try:
+            return f"killed by {signal.Signals(-rc).name}"
+        except ValueError:
+            return f"killed by signal {-rc}"
+    return f"exited with code {rc}"
+
+
+class WorkerPool:
+    def __init__(self, settings: Settings, store: Store, db_url: str):
+        self.settings, self.store, self.db_url = settings, store, db_url
+        self.name = f"{socket.gethostname()}:{os.getpid()}"
+        self.slots: list[Slot] = []
+        self.stopping = threading.Event()
+        self.thread: Optional[threading.Thread] = None
+        self.lock = threading.Lock()
+        self.last_error: Optional[str] = None
+
+    # ------------------------------------------------------------ lifecycle
+    def start(self) -> None:
+        self.thread = threading.Thread(target=self._loop, name="runpredict-supervisor", daemon=True)
+        self.thread.start()
+
+    def alive(self) -> bool:
+        return self.thread is not None and self.thread.is_alive() and not self.stopping.is_set()
+
+    def running_pids(self) -> list[int]:
+        with self.lock:
+            return [s.proc.pid for s in self.slots]
+
+    def stop(self, grace_s: Optional[float] = None) -> None:
+        """No new claims; running attempts finish within ``grace_s`` or are handed back to the queue."""
+        grace_s = self.settings.shutdown_grace_s if grace_s is None else grace_s
+        self.stopping.set()
+        if self.thread is not None:
+            self.thread.join(timeout=10)
+        deadline = time.monotonic() + grace_s
+        while self._reap_exited() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        with self.lock:
+            for s in self.slots:
+                s.killed_for = "shutdown"
+                _signal(s.proc, signal.SIGTERM)
+        deadline = time.monotonic() + 5.0
+        while self._reap_exited() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        with self.lock:
+            for s in self.slots:
+                _signal(s.proc, signal.SIGKILL)
+        deadline = time.monotonic() + 5.0
+        while self._reap_exited() and time.monotonic() < deadline:
+            time.sleep(0.05)
+
+    # ------------------------------------------------------------ the loop
+    def _loop(self) -> None:
+        while not self.stopping.is_set():
+            try:
+                self._tick()
+                self.last_error = None
+            except Exception as e:  # the database may be briefly unreachable: keep going
+                self.last_error = repr(e)
+                log.exception("supervisor tick failed")
+            self.stopping.wait(self.settings.poll_s)
+
+    def _tick(self) -> None:
+        for job_id, status in self.store.reap_expired():
+            log.warning("job %s: lease expired, now %s", job_id, status)
+        self._reap_exited()
+        now = time.monotonic()
+        with self.lock:
+            for s in self.slots:
+                if s.killed_for is None and now > s.deadline:
+                    log.warning("job %s: wall-time backstop, killing worker %d", s.claim.job_id, s.proc.pid)
+                    s.killed_for = "wall_time"
+                    _signal(s.proc, signal.SIGKILL)
+            free = self.settings.workers - len(self.slots)
+        while free > 0 and not self.stopping.is_set():
+            claims = self.store.claim(f"{self.name}/starting", self.settings.lease_s, limit=1)
+            if not claims:
+                break
+            self._spawn(claims[0])
+            free -= 1
+
+    def _spawn(self, c: Claim) -> None:
+        req = json.loads(c.request_json)
+        wall = float(req.get("options", {}).get("max_wall_time_s", self.settings.job_wall_time_s))
+        spec = {"db_url": self.db_url, "job_id": c.job_id, "token": c.token, "attempt": c.attempt,
+                "request_json": c.request_json, "lease_s": self.settings.lease_s,
+                "heartbeat_s": self.settings.heartbeat_period_s, "memory_mb": self.settings.job_memory_mb,
+                "progress_interval_s": 0.25, "parent_pid": os.getpid()}
+        try:
+            proc = subprocess.Popen([sys.executable, "-m", "service.worker"], stdin=subprocess.PIPE,
+                                    cwd=os.getcwd(), env=_worker_env())
+            proc.stdin.write(json.dumps(spec).encode())
+            proc.stdin.close()
+        except Exception:
+            self.store.release(c.job_id, c.token, reason="worker could not be started")
+            raise
+        with self.lock:
+            self.slots.append(Slot(c, proc, time.monotonic() + wall + self.settings.wall_time_grace_s))
+        log.info("job %s attempt %d: worker %d", c.job_id, c.attempt, proc.pid)
+
+    def _reap_exited(self) -> int:
+        """Settle the jobs of exited workers; returns how many workers are still running."""
+        with self.lock:
+            exited = [s for s in self.slots if s.proc.poll() is not None]
+            self.slots = [s for s in self.slots if s not in exited]
+            left = len(self.slots)
+        for s in exited:
+            self._settle(s)
+        return left
+
+    def _settle(self, s: Slot) -> None:
+        rc, c = s.proc.returncode, s.claim
+        if s.killed_for == "wall_time":
+            wall = s.deadline - s.started
+            self.store.finish(c.job_id, c.token, status="failed", error={
+                "reason": "wall_time", "detail": f"hard kill: the attempt ran {wall:.0f} s (options.max_wall_time_s "
+                                                 f"+ {self.settings.wall_time_grace_s:g} s grace)"})
+        elif s.killed_for == "shutdown":
+            self.store.release(c.job_id, c.token, reason="shutdown")
+        else:
+            # a worker that settled its job already makes these writes no-ops (fenced by the token)
+            st = self.store.lost(c.job_id, c.token, detail=f"worker process {s.proc.pid} {_describe(rc)}")
+            if st:
+                log.warning("job %s: worker %d %s, job now %s", c.job_id, s.proc.pid, _describe(rc), st)
+
+
+def _signal(proc: subprocess.Popen, sig: int) -> None:
+    try:
+        proc.send_signal(sig)
+    except ProcessLookupError:
+        pass
+
+
+def _worker_env() -> dict:
+    env = dict(os.environ)
+    # the worker must import the same code as the service, wherever it was started from
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env["PYTHONPATH"] = here + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    return env

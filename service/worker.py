@@ -1,0 +1,172 @@
+"""One attempt of one job, in its own process: ``python -m service.worker`` with a JSON spec on stdin.
+
+Only plain data crosses the process boundary (the normalized request JSON); the NLP is built here.
+Three threads of control:
+
+* the main thread builds and solves (:func:`solver.solve.solve`); its iteration callback writes
+  progress (throttled, fenced) and returns True to stop Ipopt when a stop was asked for;
+* the watchdog thread, independent of the solver, renews the lease every ``heartbeat_s``, polls the
+  job for a cancel or a lost lease every 0.25 s, notices when its parent service died, and is the
+  backstop when the solver does not reach its next callback in time (the NLP build, a slow
+  iteration): it then writes ``cancelled`` (or hands the job back) itself and ends the process;
+* SIGTERM (graceful shutdown of the service) asks for a stop; the attempt hands the job back.
+
+Limits: the address space is capped with ``RLIMIT_AS`` before anything is built; a failure at the cap
+is reported as ``memory_limit`` (the peak address space, ``VmPeak``, tells).  The wall-time backstop
+(SIGKILL) lives in the parent (:mod:`service.pool`).
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import resource
+import signal
+import socket
+import sys
+import threading
+import time
+
+from .db import make_engine
+from .models import CANCELLED, FAILED
+from .outcome import classify, memory_error
+from .store import Store
+
+POLL_S = 0.25          # cancel / fence polling period
+STOP_GRACE_S = 1.0     # after a stop request, the solver has this long to reach its callback
+MEMORY_MARGIN_MB = 64  # VmPeak this close to the cap counts as "at the cap"
+
+
+def _vm_peak_mb() -> float:
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmPeak:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:  # pragma: no cover - not Linux
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def _finite(x):
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
+class Attempt:
+    def __init__(self, spec: dict, store: Store):
+        self.spec, self.store = spec, store
+        self.job_id, self.token = spec["job_id"], spec["token"]
+        self.stop = threading.Event()
+        self.done = threading.Event()
+        self.reason = None
+        self.stop_at = None
+        self.lock = threading.Lock()
+        self.last_progress = 0.0
+
+    def request_stop(self, reason: str) -> None:
+        with self.lock:
+            if self.reason is None:
+                self.reason, self.stop_at = reason, time.monotonic()
+                self.stop.set()
+
+    # ------------------------------------------------------------ watchdog
+    def watchdog(self) -> None:
+        s = self.spec
+        last_beat = 0.0
+        while not self.done.wait(POLL_S):
+            if os.getppid() != s["parent_pid"]:  # the service is gone: its successor takes over after the lease
+                os._exit(70)
+            try:
+                if time.monotonic() - last_beat >= s["heartbeat_s"]:
+                    owner, cancel = self.store.heartbeat(self.job_id, self.token, s["lease_s"])
+                    last_beat = time.monotonic()
+                else:
+                    owner, cancel = self.store.peek(self.job_id, self.token)
+            except Exception as e:  # a database hiccup: keep trying; the lease covers it
+                print(f"runpredict worker {os.getpid()}: heartbeat failed: {e!r}", file=sys.stderr)
+                continue
+            if not owner:
+                self.request_stop("lost")
+            elif cancel:
+                self.request_stop("cancel")
+            if self.stop_at is not None and time.monotonic() - self.stop_at > STOP_GRACE_S and not self.done.is_set():
+                self._backstop()
+
+    def _backstop(self) -> None:
+        """The solver did not stop in time: settle the job from here and end the process."""
+        try:
+            if self.reason == "cancel":
+                self.store.finish(self.job_id, self.token, status=CANCELLED)
+            elif self.reason == "shutdown":
+                self.store.release(self.job_id, self.token)
+        finally:
+            os._exit(0)
+
+    # ------------------------------------------------------------ solver side
+    def on_progress(self, p) -> bool:
+        now = time.monotonic()
+        if now - self.last_progress >= self.spec["progress_interval_s"] or self.stop.is_set():
+            self.last_progress = now
+            d = {"iteration": p.iteration, "objective": _finite(p.objective), "inf_pr": _finite(p.inf_pr),
+                 "inf_du": _finite(p.inf_du), "elapsed_s": round(p.elapsed_s, 3)}
+            try:
+                if not self.store.progress(self.job_id, self.token, d):
+                    self.request_stop("lost")
+            except Exception as e:  # progress is best effort; the watchdog decides about ownership
+                print(f"runpredict worker {os.getpid()}: progress write failed: {e!r}", file=sys.stderr)
+        return self.stop.is_set()
+
+    def run(self) -> None:
+        s = self.spec
+        threading.Thread(target=self.watchdog, name="watchdog", daemon=True).start()
+        self.store.heartbeat(self.job_id, self.token, s["lease_s"], worker=f"{socket.gethostname()}:{os.getpid()}")
+        memory_mb = s.get("memory_mb") or 0
+        try:
+            from solver.problem import RunningProblem
+            from solver.solve import solve
+            problem = RunningProblem.model_validate_json(s["request_json"])
+            t0 = time.monotonic()
+            sol = solve(problem, progress=self.on_progress)
+            solve_s = time.monotonic() - t0
+            result = sol.to_dict()
+        except BaseException as e:  # MemoryError, or CasADi's RuntimeError from a failed allocation
+            self.done.set()
+            if self.reason == "lost":
+                return
+            at_cap = memory_mb and _vm_peak_mb() >= memory_mb - MEMORY_MARGIN_MB
+            if isinstance(e, MemoryError) or at_cap:
+                err = memory_error(memory_mb)
+            else:
+                err = {"reason": "internal", "detail": f"{type(e).__name__} in the solver worker"}
+                print(f"runpredict worker {os.getpid()}: {e!r}", file=sys.stderr)
+            self.store.finish(self.job_id, self.token, status=FAILED, error=err)
+            return
+        self.done.set()
+        if self.reason == "lost":
+            return
+        if self.reason == "shutdown":
+            self.store.release(self.job_id, self.token)
+            return
+        at_cap = bool(memory_mb) and _vm_peak_mb() >= memory_mb - MEMORY_MARGIN_MB
+        status, error = classify(result["solver"], cancelled=self.reason == "cancel", memory_hit=at_cap,
+                                 max_wall_time_s=problem.options.max_wall_time_s)
+        self.store.finish(self.job_id, self.token, status=status, solver_status=result["solver"]["status"],
+                          error=error, result=result, request_hash=s.get("request_hash"), solve_seconds=solve_s)
+
+
+def main() -> int:
+    spec = json.loads(sys.stdin.read())
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the service decides
+    if spec.get("memory_mb"):
+        limit = int(spec["memory_mb"]) * 2**20
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+    engine = make_engine(spec["db_url"])
+    attempt = Attempt(spec, Store(engine))
+    signal.signal(signal.SIGTERM, lambda *_: attempt.request_stop("shutdown"))
+    attempt.run()
+    engine.dispose()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
