@@ -4,13 +4,13 @@
 solver result                              job status   error
 =========================================  ===========  =====================================================
 ``solver.success`` (Ipopt converged)       succeeded    none
-``User_Requested_Stop`` after a cancel     cancelled    none (the partial result is kept)
+``User_Requested_Stop`` after a cancel     cancelled    none (no result is kept)
 any failure, address space at the cap      failed       ``memory_limit``
 ``Maximum_WallTime_Exceeded``              failed       ``wall_time`` (Ipopt's own clock)
 any other non-converged status             failed       ``solver`` (infeasible, iteration limit, ...)
 =========================================  ===========  =====================================================
 
-In every row with a result, the solver's JSON is stored and served at ``/result`` unchanged (it says
+In every row but ``cancelled``, the solver's JSON is stored and served at ``/result`` unchanged (it says
 ``solver.success = false`` itself).  Solver outcomes are results: they are never retried.  Outcomes
 without a result are decided elsewhere: the hard wall-time kill (``wall_time``) in :mod:`service.pool`,
 a worker that died ``max_attempts`` times (``worker_lost``) in :mod:`service.store`.

@@ -150,7 +150,9 @@ class Attempt:
         at_cap = bool(memory_mb) and _vm_peak_mb() >= memory_mb - MEMORY_MARGIN_MB
         status, error = classify(result["solver"], cancelled=self.reason == "cancel", memory_hit=at_cap,
                                  max_wall_time_s=problem.options.max_wall_time_s)
-        self.store.finish(self.job_id, self.token, status=status, solver_status=result["solver"]["status"],
+        if status == CANCELLED:  # the client no longer wants it; the watchdog may have settled it already
+            result = None
+        self.store.finish(self.job_id, self.token, status=status, solver_status=sol.status,
                           error=error, result=result, request_hash=s.get("request_hash"), solve_seconds=solve_s)
 
 

@@ -50,3 +50,166 @@ def engine(db_url):
     upgrade(e)
     yield e
     e.dispose()
+
+
+# ---------------------------------------------------------------- real service processes
+import json as _json
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+
+TERMINAL = {"succeeded", "failed", "cancelled"}
+# A real, tiny solve: the paper's normal preset, 3 L-BFGS iterations (a few seconds: the NLP build and
+# 3 Ipopt iterations); it ends at the iteration limit, i.e. job failed with reason "solver".
+def tiny(max_iter: int = 3, **options) -> dict:
+    return {"preset": "paper-normal", "options": {"max_iter": max_iter, "hessian": "limited-memory", **options}}
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(pid)], capture_output=True, text=True).stdout
+    except FileNotFoundError:  # pragma: no cover
+        return []
+    return [int(x) for x in out.split()]
+
+
+def alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+class Service:
+    """``runpredict serve`` in its own process, on a free loopback port, with its own settings."""
+
+    def __init__(self, db_url: str, log_dir: Path, **env):
+        self.db_url, self.log_dir, self.env = db_url, log_dir, env
+        self.port = _free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.proc = None
+        self.n = 0
+        self.client = httpx.Client(base_url=self.url, timeout=30)
+
+    def start(self, timeout: float = 60) -> "Service":
+        env = dict(os.environ, RUNPREDICT_DATABASE_URL=self.db_url, RUNPREDICT_PORT=str(self.port),
+                   RUNPREDICT_WORKERS="1", RUNPREDICT_LEASE_S="5", RUNPREDICT_POLL_S="0.2",
+                   RUNPREDICT_SHUTDOWN_GRACE_S="0", RUNPREDICT_PLAYBACK="false")
+        env.update({f"RUNPREDICT_{k.upper()}": str(v) for k, v in self.env.items()})
+        self.n += 1
+        self.log = open(self.log_dir / f"serve-{self.port}-{self.n}.log", "w")
+        self.proc = subprocess.Popen([sys.executable, "-m", "runpredict.cli", "serve", "--log-level", "info"],
+                                     env=env, stdout=self.log, stderr=subprocess.STDOUT)
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < timeout:
+            assert self.proc.poll() is None, self.log_text()
+            try:
+                if self.client.get("/healthz").status_code == 200:
+                    return self
+            except httpx.TransportError:
+                pass
+            time.sleep(0.1)
+        raise AssertionError("service did not start:\n" + self.log_text())
+
+    def log_text(self) -> str:
+        self.log.flush()
+        return Path(self.log.name).read_text()[-5000:]
+
+    def workers(self) -> list[int]:
+        return _children(self.proc.pid) if self.proc else []
+
+    def stop(self, sig=signal.SIGTERM, timeout: float = 60) -> int:
+        """Signal the service and wait until it and its worker processes are gone."""
+        if self.proc is None:
+            return 0
+        kids = self.workers()
+        self.proc.send_signal(sig)
+        try:
+            rc = self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:  # pragma: no cover - liveness guard
+            self.proc.kill()
+            rc = self.proc.wait()
+        t0 = time.monotonic()
+        while any(alive(k) for k in kids) and time.monotonic() - t0 < 10:
+            time.sleep(0.05)  # orphaned workers notice within 0.25 s that their service is gone
+        for k in kids:
+            if alive(k):  # pragma: no cover - never leave a solver running
+                os.kill(k, signal.SIGKILL)
+        self.proc = None
+        self.log.close()
+        return rc
+
+    # client helpers
+    def submit(self, body: dict, **headers) -> dict:
+        r = self.client.post("/v1/jobs", json=body, headers=headers)
+        assert r.status_code == 202, r.text
+        return r.json()
+
+    def job(self, job_id: str) -> dict:
+        return self.client.get(f"/v1/jobs/{job_id}").json()
+
+    def wait(self, job_id: str, pred, timeout: float = 120, what: str = "") -> dict:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < timeout:
+            j = self.job(job_id)
+            if pred(j):
+                return j
+            time.sleep(0.1)
+        raise AssertionError(f"timed out waiting for {what or pred}: {j}\n{self.log_text()}")
+
+    def wait_terminal(self, job_id: str, timeout: float = 180) -> dict:
+        return self.wait(job_id, lambda j: j["status"] in TERMINAL, timeout, "a terminal state")
+
+    def wait_solving(self, job_id: str, iteration: int = 0, timeout: float = 120) -> dict:
+        """Until the worker process of the current attempt has reported Ipopt progress."""
+        return self.wait(job_id, lambda j: j["status"] == "running" and j["progress"] is not None
+                         and j["progress"]["iteration"] >= iteration and "/" not in (j["worker"] or "/"),
+                         timeout, f"iteration {iteration}")
+
+    def events(self, job_id: str, last_event_id=None, timeout: float = 180) -> list[dict]:
+        headers = {"Last-Event-ID": str(last_event_id)} if last_event_id is not None else {}
+        out, ev = [], {}
+        with self.client.stream("GET", f"/v1/jobs/{job_id}/events", headers=headers, timeout=timeout) as r:
+            assert r.status_code == 200 and r.headers["content-type"].startswith("text/event-stream")
+            for line in r.iter_lines():
+                if line.startswith("id: "):
+                    ev["id"] = int(line[4:])
+                elif line.startswith("event: "):
+                    ev["event"] = line[7:]
+                elif line.startswith("data: "):
+                    ev["data"] = _json.loads(line[6:])
+                elif line == "" and "data" in ev:
+                    out.append(ev)
+                    ev = {}
+        return out
+
+
+def worker_pid(job: dict) -> int:
+    return int(job["worker"].split(":")[1])
+
+
+@pytest.fixture
+def service_factory(tmp_path):
+    made = []
+
+    def make(db_url=None, **env) -> Service:
+        s = Service(db_url or f"sqlite:///{tmp_path / 'service.db'}", tmp_path, **env)
+        made.append(s)
+        return s
+
+    yield make
+    for s in made:
+        s.stop(signal.SIGKILL)
+        s.client.close()

@@ -1,0 +1,132 @@
+"""The whole service with real worker processes and the real solver (tiny limits: a few seconds a
+solve), on SQLite: submit -> SSE -> result, cancel, limits.  At most 2 solver processes at a time."""
+from __future__ import annotations
+
+import datetime as dt
+import json
+
+import pytest
+from sqlalchemy import func, select
+
+from service.db import make_engine
+from service.models import Result
+from solver.problem import RunningProblem
+
+from conftest import tiny
+
+pytestmark = pytest.mark.slow
+
+SOLVER_KEYS = {"request", "gait", "solver", "model", "trajectory", "stride", "checks", "design"}
+
+
+def ts(s: str) -> float:
+    return dt.datetime.fromisoformat(s.replace("Z", "+00:00")).timestamp()
+
+
+def results_of(db_url: str, job_id: str) -> int:
+    e = make_engine(db_url)
+    with e.connect() as c:
+        n = c.execute(select(func.count()).select_from(Result).where(Result.job_id == job_id)).scalar_one()
+    e.dispose()
+    return n
+
+
+@pytest.fixture(scope="module")
+def svc(tmp_path_factory):
+    from conftest import Service
+    d = tmp_path_factory.mktemp("svc")
+    s = Service(f"sqlite:///{d / 'jobs.db'}", d, workers=2).start()
+    yield s
+    s.stop()
+    s.client.close()
+
+
+def test_submit_stream_and_result(svc):
+    job = svc.submit(tiny(3))
+    events = svc.events(job["id"])  # follows the live solve to its end
+    ids = [e["id"] for e in events]
+    assert ids == list(range(1, len(ids) + 1))
+    states = [e["data"]["status"] for e in events if e["event"] == "state"]
+    assert states[0] == "queued" and states[1] == "running" and states[-1] == "failed"
+    progress = [e["data"] for e in events if e["event"] == "progress"]
+    assert progress and progress[-1]["iteration"] == 3
+    assert set(progress[0]) == {"iteration", "objective", "inf_pr", "inf_du", "elapsed_s"}
+
+    final = svc.job(job["id"])
+    assert final["status"] == "failed" and final["attempts"] == 1
+    assert final["solver_status"] == "Maximum_Iterations_Exceeded"
+    assert final["error"]["reason"] == "solver" and final["error"]["solver_status"] == "Maximum_Iterations_Exceeded"
+    assert final["result_available"] and final["progress"]["iteration"] == 3 and final["solve_seconds"] > 0
+
+    r = svc.client.get(f"/v1/jobs/{job['id']}/result")
+    assert r.status_code == 200 and r.headers["content-type"] == "application/json"
+    assert r.headers["runpredict-solver-success"] == "false" and r.headers["runpredict-job-status"] == "failed"
+    res = json.loads(r.content)
+    assert set(res) == SOLVER_KEYS  # exactly the schema `runpredict solve --out` writes
+    assert res["solver"]["success"] is False and res["solver"]["status"] == "Maximum_Iterations_Exceeded"
+    assert res["solver"]["iterations"] == 3
+    assert RunningProblem.model_validate(res["request"]) == RunningProblem.model_validate(final["request"])
+    assert svc.client.get(f"/v1/jobs/{job['id']}/result", headers={"If-None-Match": r.headers["etag"]}
+                          ).status_code == 304
+
+    # resume: after any event id, exactly the rest; after the last one, nothing (the job has ended)
+    mid = ids[len(ids) // 2]
+    rest = svc.events(job["id"], last_event_id=mid)
+    assert [e["id"] for e in rest] == ids[ids.index(mid) + 1:]
+    assert rest[-1] == events[-1]
+    assert svc.events(job["id"], last_event_id=ids[-1]) == []
+
+    # a non-converged result is not reused: the same request is solved again
+    again = svc.submit(tiny(3))
+    assert again["status"] == "queued" and again["reused_from"] is None
+    svc.client.post(f"/v1/jobs/{again['id']}:cancel")
+
+    m = svc.client.get("/metrics").text
+    assert 'runpredict_jobs{status="failed"}' in m and "runpredict_solve_seconds_count" in m
+    assert svc.client.get("/readyz").json()["checks"] == {"database": "ok", "workers": "ok"}
+
+
+def test_cancel_running_within_two_seconds(svc):
+    """Two running jobs: one inside Ipopt (its iteration callback stops it), one still building its NLP
+    (no callback yet: the worker's watchdog settles it).  Both end ``cancelled`` within 2 s."""
+    solving = svc.submit(tiny(2000))
+    svc.wait_solving(solving["id"], iteration=1)
+    building = svc.submit(tiny(2000))
+    svc.wait(building["id"], lambda j: j["status"] == "running" and "/" not in (j["worker"] or "/")
+             and j["progress"] is None, what="a worker building the NLP")
+    for job in (building, solving):
+        r = svc.client.post(f"/v1/jobs/{job['id']}:cancel")
+        assert r.status_code == 202 and r.json()["cancel_requested"]
+    for job in (building, solving):
+        end = svc.wait_terminal(job["id"], timeout=30)
+        assert end["status"] == "cancelled", end
+        assert ts(end["finished_at"]) - ts(end["cancel_requested_at"]) <= 2.0, end
+        assert end["error"] is None
+    assert not svc.job(solving["id"])["result_available"]  # a cancelled job keeps no result
+    assert svc.client.get(f"/v1/jobs/{solving['id']}/result").status_code == 409
+    assert svc.client.post(f"/v1/jobs/{solving['id']}:cancel").status_code == 200  # already cancelled: no-op
+
+
+def test_ipopt_wall_time_is_a_wall_time_failure(svc):
+    job = svc.submit(tiny(2000, max_wall_time_s=1.0))
+    end = svc.wait_terminal(job["id"])
+    assert end["status"] == "failed" and end["error"]["reason"] == "wall_time"
+    assert end["solver_status"] == "Maximum_WallTime_Exceeded" and end["result_available"]
+
+
+def test_hard_wall_time_kill(service_factory):
+    """Past ``max_wall_time_s + wall_time_grace_s`` the worker is killed (here: inside the NLP build)."""
+    s = service_factory(wall_time_grace_s=0.5).start()
+    job = s.submit(tiny(2000, max_wall_time_s=0.5))
+    end = s.wait_terminal(job["id"])
+    assert end["status"] == "failed" and end["error"]["reason"] == "wall_time", end
+    assert "hard kill" in end["error"]["detail"] and end["attempts"] == 1 and not end["result_available"]
+
+
+def test_memory_cap(service_factory):
+    """A 600 MB address-space cap: this problem needs ~0.9 GB, the job fails with ``memory_limit``."""
+    s = service_factory(job_memory_mb=600).start()
+    job = s.submit(tiny(3))
+    end = s.wait_terminal(job["id"])
+    assert end["status"] == "failed" and end["error"]["reason"] == "memory_limit", end
+    assert end["attempts"] == 1  # a limit is not retried
