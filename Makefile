@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test bench clean
+.PHONY: run solve test bench clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -12,9 +12,14 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e '.[test,plot]'
 	touch $(STAMP)
 
-# The main job (for now): solve the paper's normal-running preset and print its summary
-# (exit 3 = the solver did not converge within its limits; the result is still written and marked).
+# The main job: the job service on its embedded defaults (http://127.0.0.1:8000, one solver worker
+# process per core, SQLite under ~/.local/share/runpredict); see the README for curl examples.
 run: $(STAMP)
+	$(BIN)/runpredict serve
+
+# One solve in the foreground, no service: the paper's normal-running preset
+# (exit 3 = the solver did not converge within its limits; the result is still written and marked).
+solve: $(STAMP)
 	$(BIN)/runpredict solve --preset paper-normal --hessian limited-memory --max-iter 3000 \
 		--out result-paper-normal.json
 

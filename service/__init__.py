@@ -1,0 +1,19 @@
+"""The runpredict job service: REST submit-and-poll over a durable queue in the database and a pool of
+solver worker processes.  ``create_app(settings)`` builds the FastAPI app; ``runpredict serve`` runs it.
+
+Modules: ``settings`` (RUNPREDICT_* configuration), ``models`` (tables and job states), ``db`` (SQLite
+and PostgreSQL engines), ``store`` (the queue: claims, leases, fencing), ``worker`` (one attempt in its
+own process), ``pool`` (the local executor), ``outcome`` (solver status -> job state), ``convert`` and
+``schemas`` (wire types), ``api`` (routes), ``errors`` (problem+json), ``migrate``, ``cli``.
+"""
+__all__ = ["create_app", "Settings"]
+
+
+def __getattr__(name):  # lazy: `runpredict solve` must not pay for importing the web stack
+    if name == "create_app":
+        from .app import create_app
+        return create_app
+    if name == "Settings":
+        from .settings import Settings
+        return Settings
+    raise AttributeError(name)

@@ -5,7 +5,8 @@ commit is on disk before the response), ``busy_timeout``, foreign keys on, and e
 starts with ``BEGIN IMMEDIATE``: it takes the write lock up front, so two writers can never both hold a
 read snapshot and then deadlock on the upgrade (the source of spurious "database is locked").  Reads use
 a plain deferred ``BEGIN``.  PostgreSQL: the psycopg 3 driver, READ COMMITTED, row locks
-(``FOR UPDATE SKIP LOCKED`` in the claim).  The same statements run on both.
+(``FOR UPDATE SKIP LOCKED`` in the claim).  The same statements run on both.  Solver worker processes of the local pool never write (their
+supervisor does, see :mod:`service.worker`), so a frozen worker cannot hold the SQLite write lock.
 """
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ from sqlalchemy import Connection, Engine, create_engine, event
 from sqlalchemy.engine import make_url
 
 SQLITE_BUSY_TIMEOUT_MS = 30_000
+PG_IDLE_IN_TRANSACTION_MS = 60_000
 
 
 def make_engine(url: str) -> Engine:
@@ -44,7 +46,16 @@ def make_engine(url: str) -> Engine:
 
         return engine
     if u.get_backend_name() == "postgresql":
-        return create_engine(u, pool_pre_ping=True, pool_size=5, max_overflow=10)
+        engine = create_engine(u, pool_pre_ping=True, pool_size=5, max_overflow=10)
+
+        @event.listens_for(engine, "connect")
+        def _on_pg_connect(dbapi_conn, _record):
+            # a client frozen inside a transaction (SIGSTOP, a paused VM) must not hold row locks forever
+            with dbapi_conn.cursor() as cur:
+                cur.execute(f"SET idle_in_transaction_session_timeout = {PG_IDLE_IN_TRANSACTION_MS}")
+            dbapi_conn.commit()
+
+        return engine
     raise ValueError(f"unsupported database {u.get_backend_name()!r}: use sqlite:/// or postgresql+psycopg://")
 
 

@@ -1,7 +1,9 @@
 """The local executor: a supervisor thread and up to ``workers`` solver processes, one per claimed job.
 
 The supervisor (in the service process) claims a job, starts ``python -m service.worker`` for it with
-the claim (job id, lease token, normalized request) as JSON on stdin, and watches it:
+the claim (job id, lease token, normalized request) as JSON on stdin, applies the worker's reports
+(heartbeats, progress, the result: JSON lines on a pipe; one reader thread per worker) to the database
+under the attempt's token -- the worker itself only reads the database -- and watches it:
 
 * the process ends by itself: it has settled the job (finished, cancelled or handed back);
   if not (it crashed: SIGKILL, segfault, abort) the attempt is ``lost`` at once -- the job goes back
@@ -39,8 +41,13 @@ class Slot:
     claim: Claim
     proc: subprocess.Popen
     deadline: float
+    reader: Optional[threading.Thread] = None
     started: float = field(default_factory=time.monotonic)
     killed_for: Optional[str] = None
+
+    def exited(self) -> bool:
+        """The process has ended and every report it sent has been applied."""
+        return self.proc.poll() is not None and (self.reader is None or not self.reader.is_alive())
 
 
 def _describe(rc: int) -> str:
@@ -130,26 +137,52 @@ class WorkerPool:
     def _spawn(self, c: Claim) -> None:
         req = json.loads(c.request_json)
         wall = float(req.get("options", {}).get("max_wall_time_s", self.settings.job_wall_time_s))
+        r_fd, w_fd = os.pipe()
         spec = {"db_url": self.db_url, "job_id": c.job_id, "token": c.token, "attempt": c.attempt,
                 "request_json": c.request_json, "lease_s": self.settings.lease_s,
                 "heartbeat_s": self.settings.heartbeat_period_s, "memory_mb": self.settings.job_memory_mb,
-                "progress_interval_s": 0.25, "parent_pid": os.getpid()}
+                "progress_interval_s": 0.25, "parent_pid": os.getpid(), "report_fd": w_fd}
         try:
             proc = subprocess.Popen([sys.executable, "-m", "service.worker"], stdin=subprocess.PIPE,
-                                    cwd=os.getcwd(), env=_worker_env())
+                                    cwd=os.getcwd(), env=_worker_env(), pass_fds=(w_fd,))
+            os.close(w_fd)
             proc.stdin.write(json.dumps(spec).encode())
             proc.stdin.close()
         except Exception:
+            os.close(r_fd)
             self.store.release(c.job_id, c.token, reason="worker could not be started")
             raise
+        slot = Slot(c, proc, time.monotonic() + wall + self.settings.wall_time_grace_s)
+        slot.reader = threading.Thread(target=self._apply_reports, args=(slot, r_fd), daemon=True,
+                                       name=f"reports-{proc.pid}")
+        slot.reader.start()
         with self.lock:
-            self.slots.append(Slot(c, proc, time.monotonic() + wall + self.settings.wall_time_grace_s))
+            self.slots.append(slot)
         log.info("job %s attempt %d: worker %d", c.job_id, c.attempt, proc.pid)
+
+    def _apply_reports(self, slot: Slot, fd: int) -> None:
+        """Apply a worker's reports to the database, fenced by its attempt's token, until it closes the pipe."""
+        c, lease_s = slot.claim, self.settings.lease_s
+        with os.fdopen(fd, "rb") as f:
+            for line in f:
+                try:
+                    msg = json.loads(line)
+                    op = msg.pop("op")
+                    if op == "heartbeat":
+                        self.store.heartbeat(c.job_id, c.token, lease_s, worker=msg.get("worker"))
+                    elif op == "progress":
+                        self.store.progress(c.job_id, c.token, msg["progress"])
+                    elif op == "finish":
+                        self.store.finish(c.job_id, c.token, **msg)
+                    elif op == "release":
+                        self.store.release(c.job_id, c.token, reason=msg.get("reason", "shutdown"))
+                except Exception:  # a lost report: the lease or the exit handling settles the job
+                    log.exception("job %s: could not apply a report of worker %d", c.job_id, slot.proc.pid)
 
     def _reap_exited(self) -> int:
         """Settle the jobs of exited workers; returns how many workers are still running."""
         with self.lock:
-            exited = [s for s in self.slots if s.proc.poll() is not None]
+            exited = [s for s in self.slots if s.exited()]
             self.slots = [s for s in self.slots if s not in exited]
             left = len(self.slots)
         for s in exited:

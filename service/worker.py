@@ -1,6 +1,14 @@
 """One attempt of one job, in its own process: ``python -m service.worker`` with a JSON spec on stdin.
 
 Only plain data crosses the process boundary (the normalized request JSON); the NLP is built here.
+
+The worker never writes to the database.  Its writes (lease renewals, progress, the result) go as JSON
+lines through a pipe to its supervisor (:class:`PipeReporter`), which applies them fenced by the
+attempt's lease token; the worker only reads (:meth:`Store.peek`).  A worker frozen at any instant
+(SIGSTOP, a paused VM) therefore never holds a database lock -- with SQLite a writer frozen inside its
+transaction would stall every other writer.  Any object with the reporter methods (e.g. a
+:class:`~service.store.Store` for a remote executor with its own connection) can stand in for the pipe.
+
 Three threads of control:
 
 * the main thread builds and solves (:func:`solver.solve.solve`); its iteration callback writes
@@ -52,9 +60,42 @@ def _finite(x):
     return float(x) if x is not None and math.isfinite(x) else None
 
 
+class PipeReporter:
+    """The worker's writes as JSON lines on a pipe to the supervisor (``service.pool`` applies them)."""
+
+    def __init__(self, fd: int, job_id: str, token: str):
+        self.fd, self.job_id, self.token = fd, job_id, token
+        self.lock = threading.Lock()
+
+    def _send(self, op: str, **kw) -> None:
+        data = (json.dumps({"op": op, **kw}, separators=(",", ":"), allow_nan=False) + "\n").encode()
+        with self.lock:
+            try:
+                view = memoryview(data)
+                while view:
+                    n = os.write(self.fd, view)
+                    view = view[n:]
+            except BrokenPipeError:  # the supervisor is gone
+                os._exit(70)
+
+    def heartbeat(self, job_id, token, lease_s, worker=None):
+        self._send("heartbeat", worker=worker)
+
+    def progress(self, job_id, token, progress):
+        self._send("progress", progress=progress)
+        return True
+
+    def finish(self, job_id, token, **kw):
+        self._send("finish", **kw)
+
+    def release(self, job_id, token, reason="shutdown"):
+        self._send("release", reason=reason)
+
+
 class Attempt:
-    def __init__(self, spec: dict, store: Store):
+    def __init__(self, spec: dict, store: Store, reporter=None):
         self.spec, self.store = spec, store
+        self.out = reporter or store
         self.job_id, self.token = spec["job_id"], spec["token"]
         self.stop = threading.Event()
         self.done = threading.Event()
@@ -78,10 +119,9 @@ class Attempt:
                 os._exit(70)
             try:
                 if time.monotonic() - last_beat >= s["heartbeat_s"]:
-                    owner, cancel = self.store.heartbeat(self.job_id, self.token, s["lease_s"])
+                    self.out.heartbeat(self.job_id, self.token, s["lease_s"])
                     last_beat = time.monotonic()
-                else:
-                    owner, cancel = self.store.peek(self.job_id, self.token)
+                owner, cancel = self.store.peek(self.job_id, self.token)
             except Exception as e:  # a database hiccup: keep trying; the lease covers it
                 print(f"runpredict worker {os.getpid()}: heartbeat failed: {e!r}", file=sys.stderr)
                 continue
@@ -96,9 +136,9 @@ class Attempt:
         """The solver did not stop in time: settle the job from here and end the process."""
         try:
             if self.reason == "cancel":
-                self.store.finish(self.job_id, self.token, status=CANCELLED)
+                self.out.finish(self.job_id, self.token, status=CANCELLED)
             elif self.reason == "shutdown":
-                self.store.release(self.job_id, self.token)
+                self.out.release(self.job_id, self.token)
         finally:
             os._exit(0)
 
@@ -110,7 +150,7 @@ class Attempt:
             d = {"iteration": p.iteration, "objective": _finite(p.objective), "inf_pr": _finite(p.inf_pr),
                  "inf_du": _finite(p.inf_du), "elapsed_s": round(p.elapsed_s, 3)}
             try:
-                if not self.store.progress(self.job_id, self.token, d):
+                if not self.out.progress(self.job_id, self.token, d):
                     self.request_stop("lost")
             except Exception as e:  # progress is best effort; the watchdog decides about ownership
                 print(f"runpredict worker {os.getpid()}: progress write failed: {e!r}", file=sys.stderr)
@@ -119,7 +159,7 @@ class Attempt:
     def run(self) -> None:
         s = self.spec
         threading.Thread(target=self.watchdog, name="watchdog", daemon=True).start()
-        self.store.heartbeat(self.job_id, self.token, s["lease_s"], worker=f"{socket.gethostname()}:{os.getpid()}")
+        self.out.heartbeat(self.job_id, self.token, s["lease_s"], worker=f"{socket.gethostname()}:{os.getpid()}")
         memory_mb = s.get("memory_mb") or 0
         try:
             from solver.problem import RunningProblem
@@ -139,20 +179,20 @@ class Attempt:
             else:
                 err = {"reason": "internal", "detail": f"{type(e).__name__} in the solver worker"}
                 print(f"runpredict worker {os.getpid()}: {e!r}", file=sys.stderr)
-            self.store.finish(self.job_id, self.token, status=FAILED, error=err)
+            self.out.finish(self.job_id, self.token, status=FAILED, error=err)
             return
         self.done.set()
         if self.reason == "lost":
             return
         if self.reason == "shutdown":
-            self.store.release(self.job_id, self.token)
+            self.out.release(self.job_id, self.token)
             return
         at_cap = bool(memory_mb) and _vm_peak_mb() >= memory_mb - MEMORY_MARGIN_MB
         status, error = classify(result["solver"], cancelled=self.reason == "cancel", memory_hit=at_cap,
                                  max_wall_time_s=problem.options.max_wall_time_s)
         if status == CANCELLED:  # the client no longer wants it; the watchdog may have settled it already
             result = None
-        self.store.finish(self.job_id, self.token, status=status, solver_status=sol.status,
+        self.out.finish(self.job_id, self.token, status=status, solver_status=sol.status,
                           error=error, result=result, request_hash=s.get("request_hash"), solve_seconds=solve_s)
 
 
@@ -163,7 +203,8 @@ def main() -> int:
         limit = int(spec["memory_mb"]) * 2**20
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
     engine = make_engine(spec["db_url"])
-    attempt = Attempt(spec, Store(engine))
+    reporter = PipeReporter(spec["report_fd"], spec["job_id"], spec["token"]) if "report_fd" in spec else None
+    attempt = Attempt(spec, Store(engine), reporter)
     signal.signal(signal.SIGTERM, lambda *_: attempt.request_stop("shutdown"))
     attempt.run()
     engine.dispose()

@@ -14,6 +14,7 @@ from service.outcome import classify
 from service.settings import Settings
 
 TINY = {"preset": "paper-normal", "options": {"max_iter": 3, "hessian": "limited-memory"}}
+from svc_fixtures import sqlite_url  # noqa: F401 (fixture)
 
 
 @pytest.fixture

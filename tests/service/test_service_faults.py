@@ -13,7 +13,7 @@ from sqlalchemy import func, select
 from service.db import make_engine
 from service.models import Job, JobEvent, Result
 
-from conftest import alive, tiny, worker_pid
+from svc_fixtures import alive, pg_url, service_factory, sqlite_url, tiny, worker_pid  # noqa: F401
 
 pytestmark = pytest.mark.slow
 

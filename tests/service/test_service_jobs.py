@@ -12,7 +12,7 @@ from service.db import make_engine
 from service.models import Result
 from solver.problem import RunningProblem
 
-from conftest import tiny
+from svc_fixtures import Service, service_factory, tiny  # noqa: F401
 
 pytestmark = pytest.mark.slow
 
@@ -33,7 +33,6 @@ def results_of(db_url: str, job_id: str) -> int:
 
 @pytest.fixture(scope="module")
 def svc(tmp_path_factory):
-    from conftest import Service
     d = tmp_path_factory.mktemp("svc")
     s = Service(f"sqlite:///{d / 'jobs.db'}", d, workers=2).start()
     yield s

@@ -9,6 +9,7 @@ from sqlalchemy import inspect
 
 from service.models import Base
 from service.store import IdempotencyConflict, NotCancellable, Store
+from svc_fixtures import db_url, engine, pg_url, sqlite_url  # noqa: F401 (fixtures)
 
 
 class Clock:

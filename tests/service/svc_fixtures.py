@@ -1,5 +1,6 @@
-"""Fixtures for the service tests: databases (SQLite file and a private PostgreSQL schema), and real
-``runpredict serve`` processes with real solver worker processes.
+"""Fixtures and helpers for the service tests (imported by name by each test module: a second
+``conftest.py`` would shadow the solver tests' ``conftest`` module): databases (SQLite file and a private
+PostgreSQL schema), and real ``runpredict serve`` processes with real solver worker processes.
 
 PostgreSQL is the server at 127.0.0.1:5432 (database ``test``; ``.ci/run`` starts it).  Each test gets
 its own schema, dropped afterwards, so runs never see each other's jobs.
