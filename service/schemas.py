@@ -94,7 +94,8 @@ class JobPublic(BaseModel):
     attempts: int = Field(description="claims by a worker that counted (a graceful shutdown hands a job back "
                           "without counting)")
     max_attempts: int
-    worker: Optional[str] = Field(None, description="host:pid of the worker process of the current attempt")
+    worker: Optional[str] = Field(None, description="host:pid of the worker process of the current attempt "
+                                  "(host:pid/starting while its process starts)")
     progress: Optional[Progress] = None
     solver_status: Optional[str] = Field(None, description="Ipopt's return status")
     error: Optional[JobError] = None

@@ -41,7 +41,7 @@ from .outcome import classify, memory_error
 from .store import Store
 
 POLL_S = 0.25          # cancel / fence polling period
-STOP_GRACE_S = 1.0     # after a stop request, the solver has this long to reach its callback
+STOP_GRACE_S = 0.75    # after a stop request, the solver has this long to reach its callback
 MEMORY_MARGIN_MB = 64  # VmPeak this close to the cap counts as "at the cap"
 
 
@@ -103,6 +103,7 @@ class Attempt:
         self.stop_at = None
         self.lock = threading.Lock()
         self.last_progress = 0.0
+        self.unsent = None  # the latest progress, while throttling holds it back
 
     def request_stop(self, reason: str) -> None:
         with self.lock:
@@ -145,16 +146,22 @@ class Attempt:
     # ------------------------------------------------------------ solver side
     def on_progress(self, p) -> bool:
         now = time.monotonic()
+        self.unsent = {"iteration": p.iteration, "objective": _finite(p.objective), "inf_pr": _finite(p.inf_pr),
+                       "inf_du": _finite(p.inf_du), "elapsed_s": round(p.elapsed_s, 3)}
         if now - self.last_progress >= self.spec["progress_interval_s"] or self.stop.is_set():
             self.last_progress = now
-            d = {"iteration": p.iteration, "objective": _finite(p.objective), "inf_pr": _finite(p.inf_pr),
-                 "inf_du": _finite(p.inf_du), "elapsed_s": round(p.elapsed_s, 3)}
-            try:
-                if not self.out.progress(self.job_id, self.token, d):
-                    self.request_stop("lost")
-            except Exception as e:  # progress is best effort; the watchdog decides about ownership
-                print(f"runpredict worker {os.getpid()}: progress write failed: {e!r}", file=sys.stderr)
+            self._send_progress()
         return self.stop.is_set()
+
+    def _send_progress(self) -> None:
+        d, self.unsent = self.unsent, None
+        if d is None:
+            return
+        try:
+            if not self.out.progress(self.job_id, self.token, d):
+                self.request_stop("lost")
+        except Exception as e:  # progress is best effort; the watchdog decides about ownership
+            print(f"runpredict worker {os.getpid()}: progress write failed: {e!r}", file=sys.stderr)
 
     def run(self) -> None:
         s = self.spec
@@ -168,6 +175,7 @@ class Attempt:
             t0 = time.monotonic()
             sol = solve(problem, progress=self.on_progress)
             solve_s = time.monotonic() - t0
+            self._send_progress()  # the last iteration, if throttling held it back
             result = sol.to_dict()
         except BaseException as e:  # MemoryError, or CasADi's RuntimeError from a failed allocation
             self.done.set()

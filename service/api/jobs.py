@@ -21,7 +21,7 @@ from .deps import get_owner, get_store
 
 _problem = {"model": ProblemDetail, "content": {PROBLEM: {}}}
 router = APIRouter(prefix="/v1", tags=["jobs"], dependencies=[Depends(get_owner)],
-                   responses={401: _problem, 413: _problem, 422: _problem})
+                   responses={400: _problem, 401: _problem, 413: _problem, 422: _problem})
 
 SSE_POLL_S = 0.25
 SSE_KEEPALIVE_S = 15.0
