@@ -9,8 +9,16 @@ under the attempt's token -- the worker itself only reads the database -- and wa
   if not (it crashed: SIGKILL, segfault, abort) the attempt is ``lost`` at once -- the job goes back
   to the queue, or fails with ``worker_lost`` after ``max_attempts``;
 * it outlives ``max_wall_time_s + wall_time_grace_s``: SIGKILL, the job fails with ``wall_time``;
+* a cancel is pending for longer than ``CANCEL_KILL_AFTER_S`` (the worker's own stop did not land, e.g.
+  a long C++ call in the NLP build holds the GIL): SIGKILL, the job is ``cancelled`` here;
 * on shutdown no new claims are made; running attempts get ``shutdown_grace_s`` to finish, then
   SIGTERM (they stop Ipopt and hand the job back), then SIGKILL and the hand-back is done here.
+
+Leases: the supervisor renews the lease of each of its workers whose process is alive and not stopped
+(``/proc/PID/stat``), every ``heartbeat_s``, from its own process -- so a solver thread that holds the
+GIL for seconds (CasADi's derivative construction does) cannot starve it, while a worker frozen with
+SIGSTOP stops being renewed and loses its job when the lease runs out.  The worker also sends its own
+heartbeats through the pipe.
 
 Every settlement is fenced by the lease token, so whichever of worker and supervisor writes first
 wins and the other changes nothing.  The supervisor also reaps expired leases of any worker (of
@@ -34,6 +42,18 @@ from .settings import Settings
 from .store import Claim, Store
 
 log = logging.getLogger("runpredict.pool")
+
+TICK_S = 0.25             # supervisor loop period (cancel enforcement, exits, renewals)
+CANCEL_KILL_AFTER_S = 1.25  # a pending cancel the worker has not honoured by then is enforced by SIGKILL
+
+
+def _process_state(pid: int) -> str:
+    """Linux process state letter (R, S, D, T stopped, t traced, Z zombie), '' if unknown."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return ""
 
 
 @dataclass
@@ -106,26 +126,52 @@ class WorkerPool:
 
     # ------------------------------------------------------------ the loop
     def _loop(self) -> None:
+        last_poll = last_beat = 0.0
         while not self.stopping.is_set():
             try:
-                self._tick()
+                now = time.monotonic()
+                if now - last_beat >= self.settings.heartbeat_period_s:
+                    self._renew_leases()
+                    last_beat = now
+                self._enforce_limits()
+                self._reap_exited()
+                if now - last_poll >= self.settings.poll_s:
+                    self._tick()
+                    last_poll = now
                 self.last_error = None
             except Exception as e:  # the database may be briefly unreachable: keep going
                 self.last_error = repr(e)
                 log.exception("supervisor tick failed")
-            self.stopping.wait(self.settings.poll_s)
+            self.stopping.wait(min(TICK_S, self.settings.poll_s))
+
+    def _renew_leases(self) -> None:
+        with self.lock:
+            live = [s for s in self.slots if s.proc.poll() is None and s.killed_for is None]
+        for s in live:
+            if _process_state(s.proc.pid) not in ("T", "t", "Z", ""):
+                self.store.heartbeat(s.claim.job_id, s.claim.token, self.settings.lease_s)
+
+    def _enforce_limits(self) -> None:
+        now = time.monotonic()
+        with self.lock:
+            live = [s for s in self.slots if s.killed_for is None]
+        pending = self.store.cancel_requests((s.claim.job_id, s.claim.token) for s in live) if live else {}
+        wall_now = time.time()
+        with self.lock:
+            for s in live:
+                if s.claim.job_id in pending and wall_now - pending[s.claim.job_id] > CANCEL_KILL_AFTER_S:
+                    log.warning("job %s: cancel not honoured in time, killing worker %d", s.claim.job_id, s.proc.pid)
+                    s.killed_for = "cancel"
+                    _signal(s.proc, signal.SIGKILL)
+                elif now > s.deadline:
+                    log.warning("job %s: wall-time backstop, killing worker %d", s.claim.job_id, s.proc.pid)
+                    s.killed_for = "wall_time"
+                    _signal(s.proc, signal.SIGKILL)
 
     def _tick(self) -> None:
         for job_id, status in self.store.reap_expired():
             log.warning("job %s: lease expired, now %s", job_id, status)
-        self._reap_exited()
-        now = time.monotonic()
         with self.lock:
-            for s in self.slots:
-                if s.killed_for is None and now > s.deadline:
-                    log.warning("job %s: wall-time backstop, killing worker %d", s.claim.job_id, s.proc.pid)
-                    s.killed_for = "wall_time"
-                    _signal(s.proc, signal.SIGKILL)
             free = self.settings.workers - len(self.slots)
         while free > 0 and not self.stopping.is_set():
             claims = self.store.claim(f"{self.name}/starting", self.settings.lease_s, limit=1)
@@ -191,7 +237,9 @@ class WorkerPool:
 
     def _settle(self, s: Slot) -> None:
         rc, c = s.proc.returncode, s.claim
-        if s.killed_for == "wall_time":
+        if s.killed_for == "cancel":
+            self.store.finish(c.job_id, c.token, status="cancelled")
+        elif s.killed_for == "wall_time":
             wall = s.deadline - s.started
             self.store.finish(c.job_id, c.token, status="failed", error={
                 "reason": "wall_time", "detail": f"hard kill: the attempt ran {wall:.0f} s (options.max_wall_time_s "

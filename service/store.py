@@ -220,6 +220,17 @@ class Store:
             row = conn.execute(select(Job.cancel_requested_at).where(_fence(job_id, token))).first()
         return (row is not None, row is not None and row.cancel_requested_at is not None)
 
+    def cancel_requests(self, claims: Iterable[tuple[str, str]]) -> dict[str, float]:
+        """For (job_id, token) attempts still running: when a cancel was requested, by job id."""
+        claims = list(claims)
+        if not claims:
+            return {}
+        tokens = dict(claims)
+        with read_tx(self.engine) as conn:
+            rows = conn.execute(select(Job.id, Job.lease_token, Job.cancel_requested_at).where(
+                Job.id.in_(list(tokens)), Job.status == RUNNING, Job.cancel_requested_at.is_not(None))).all()
+        return {r.id: r.cancel_requested_at for r in rows if tokens.get(r.id) == r.lease_token}
+
     def progress(self, job_id: str, token: str, progress: dict) -> bool:
         with write_tx(self.engine) as conn:
             return self._change(conn, _fence(job_id, token), dict(progress_json=_dumps(progress)),

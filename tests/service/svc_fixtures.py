@@ -65,10 +65,13 @@ from pathlib import Path
 import httpx
 
 TERMINAL = {"succeeded", "failed", "cancelled"}
-# A real, tiny solve: the paper's normal preset, 3 L-BFGS iterations (a few seconds: the NLP build and
-# 3 Ipopt iterations); it ends at the iteration limit, i.e. job failed with reason "solver".
+# A real, small solve: the paper's normal preset on the coarsest admitted grid (5 control points per
+# phase, 8 support nodes), L-BFGS, a few iterations: seconds, mostly the NLP build; it ends at the
+# iteration limit, i.e. the job fails with reason "solver".
 def tiny(max_iter: int = 3, **options) -> dict:
-    return {"preset": "paper-normal", "options": {"max_iter": max_iter, "hessian": "limited-memory", **options}}
+    return {"preset": "paper-normal", "options": {"max_iter": max_iter, "hessian": "limited-memory",
+                                                  "n_ctrl_support": 5, "n_ctrl_flight": 5, "n_support_nodes": 8,
+                                                  **options}}
 
 
 def _free_port() -> int:

@@ -21,7 +21,8 @@ def rp(*args, **kw):
 def test_submit_wait_status_result(service_factory, tmp_path):
     s = service_factory().start()
     out = tmp_path / "r.json"
-    r = rp("submit", "--preset", "paper-normal", "--max-iter", "2", "--hessian", "limited-memory", "--wait",
+    r = rp("submit", "--preset", "paper-normal", "--max-iter", "2", "--hessian", "limited-memory", "--n-ctrl-support",
+           "5", "--n-ctrl-flight", "5", "--n-support-nodes", "8", "--wait",
            "-o", str(out), "--url", s.url)
     assert r.returncode == 3, r.stderr  # like `solve`: 3 = not converged, the result is still there
     job_id = r.stdout.split()[0]
