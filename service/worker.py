@@ -13,7 +13,8 @@ Three threads of control:
 
 * the main thread builds and solves (:func:`solver.solve.solve`); its iteration callback writes
   progress (throttled, fenced) and returns True to stop Ipopt when a stop was asked for;
-* the watchdog thread, independent of the solver, renews the lease every ``heartbeat_s``, polls the
+* the watchdog thread, independent of the solver, sends a lease renewal every ``heartbeat_s`` (the
+  supervisor also renews it from its own process, see :mod:`service.pool`), polls the
   job for a cancel or a lost lease every 0.25 s, notices when its parent service died, and is the
   backstop when the solver does not reach its next callback in time (the NLP build, a slow
   iteration): it then writes ``cancelled`` (or hands the job back) itself and ends the process;
