@@ -90,6 +90,12 @@ def cmd_plot(a) -> int:
     return EXIT_OK
 
 
+def _add_service_commands(sub, solve_parser) -> None:
+    """The job service's subcommands (serve, db, submit, status, result) live in ``service.cli``."""
+    from service.cli import add_commands
+    add_commands(sub, solve_parser=solve_parser)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="runpredict", description=__doc__)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -124,6 +130,7 @@ def main(argv=None) -> int:
     pl.set_defaults(func=cmd_plot)
     from web.exports.command import add_export_command  # logic lives in web/exports/command.py
     add_export_command(sub)
+    _add_service_commands(sub, s)
     a = p.parse_args(argv)
     return a.func(a)
 

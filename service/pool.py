@@ -1,0 +1,268 @@
+"""The local executor: a supervisor thread and up to ``workers`` solver processes, one per claimed job.
+
+The supervisor (in the service process) claims a job, starts ``python -m service.worker`` for it with
+the claim (job id, lease token, normalized request) as JSON on stdin, applies the worker's reports
+(heartbeats, progress, the result: JSON lines on a pipe; one reader thread per worker) to the database
+under the attempt's token -- the worker itself only reads the database -- and watches it:
+
+* the process ends by itself: it has settled the job (finished, cancelled or handed back);
+  if not (it crashed: SIGKILL, segfault, abort) the attempt is ``lost`` at once -- the job goes back
+  to the queue, or fails with ``worker_lost`` after ``max_attempts``;
+* it outlives ``max_wall_time_s + wall_time_grace_s``: SIGKILL, the job fails with ``wall_time``;
+* a cancel is pending for longer than ``CANCEL_KILL_AFTER_S`` (the worker's own stop did not land, e.g.
+  a long C++ call in the NLP build holds the GIL): SIGKILL, the job is ``cancelled`` here;
+* on shutdown no new claims are made; running attempts get ``shutdown_grace_s`` to finish, then
+  SIGTERM (they stop Ipopt and hand the job back), then SIGKILL and the hand-back is done here.
+
+Leases: the supervisor renews the lease of each of its workers whose process is alive and not stopped
+(``/proc/PID/stat``), every ``heartbeat_s``, from its own process -- so a solver thread that holds the
+GIL for seconds (CasADi's derivative construction does) cannot starve it, while a worker frozen with
+SIGSTOP stops being renewed and loses its job when the lease runs out.  The worker also sends its own
+heartbeats through the pipe.
+
+Every settlement is fenced by the lease token, so whichever of worker and supervisor writes first
+wins and the other changes nothing.  The supervisor also reaps expired leases of any worker (of
+this or of a dead replica) every ``poll_s``.  One process per job keeps memory caps and kills exact.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Optional
+
+from .settings import Settings
+from .store import Claim, Store
+
+log = logging.getLogger("runpredict.pool")
+
+TICK_S = 0.25             # supervisor loop period (cancel enforcement, exits, renewals)
+CANCEL_KILL_AFTER_S = 1.25  # a pending cancel the worker has not honoured by then is enforced by SIGKILL
+
+
+def _process_state(pid: int) -> str:
+    """Linux process state letter (R, S, D, T stopped, t traced, Z zombie), '' if unknown."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return ""
+
+
+@dataclass
+class Slot:
+    claim: Claim
+    proc: subprocess.Popen
+    deadline: float
+    reader: Optional[threading.Thread] = None
+    started: float = field(default_factory=time.monotonic)
+    killed_for: Optional[str] = None
+
+    def exited(self) -> bool:
+        """The process has ended and every report it sent has been applied."""
+        return self.proc.poll() is not None and (self.reader is None or not self.reader.is_alive())
+
+
+def _describe(rc: int) -> str:
+    if rc < 0:
+        try:
+            return f"killed by {signal.Signals(-rc).name}"
+        except ValueError:
+            return f"killed by signal {-rc}"
+    return f"exited with code {rc}"
+
+
+class WorkerPool:
+    def __init__(self, settings: Settings, store: Store, db_url: str):
+        self.settings, self.store, self.db_url = settings, store, db_url
+        self.name = f"{socket.gethostname()}:{os.getpid()}"
+        self.slots: list[Slot] = []
+        self.stopping = threading.Event()
+        self.thread: Optional[threading.Thread] = None
+        self.lock = threading.Lock()
+        self.last_error: Optional[str] = None
+
+    # ------------------------------------------------------------ lifecycle
+    def start(self) -> None:
+        self.thread = threading.Thread(target=self._loop, name="runpredict-supervisor", daemon=True)
+        self.thread.start()
+
+    def alive(self) -> bool:
+        return self.thread is not None and self.thread.is_alive() and not self.stopping.is_set()
+
+    def running_pids(self) -> list[int]:
+        with self.lock:
+            return [s.proc.pid for s in self.slots]
+
+    def stop(self, grace_s: Optional[float] = None) -> None:
+        """No new claims; running attempts finish within ``grace_s`` or are handed back to the queue."""
+        grace_s = self.settings.shutdown_grace_s if grace_s is None else grace_s
+        self.stopping.set()
+        if self.thread is not None:
+            self.thread.join(timeout=10)
+        deadline = time.monotonic() + grace_s
+        while self._reap_exited() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        with self.lock:
+            for s in self.slots:
+                s.killed_for = "shutdown"
+                _signal(s.proc, signal.SIGTERM)
+        deadline = time.monotonic() + 5.0
+        while self._reap_exited() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        with self.lock:
+            for s in self.slots:
+                _signal(s.proc, signal.SIGKILL)
+        deadline = time.monotonic() + 5.0
+        while self._reap_exited() and time.monotonic() < deadline:
+            time.sleep(0.05)
+
+    # ------------------------------------------------------------ the loop
+    def _loop(self) -> None:
+        last_poll = last_beat = 0.0
+        while not self.stopping.is_set():
+            try:
+                now = time.monotonic()
+                if now - last_beat >= self.settings.heartbeat_period_s:
+                    self._renew_leases()
+                    last_beat = now
+                self._enforce_limits()
+                self._reap_exited()
+                if now - last_poll >= self.settings.poll_s:
+                    self._tick()
+                    last_poll = now
+                self.last_error = None
+            except Exception as e:  # the database may be briefly unreachable: keep going
+                self.last_error = repr(e)
+                log.exception("supervisor tick failed")
+            self.stopping.wait(min(TICK_S, self.settings.poll_s))
+
+    def _renew_leases(self) -> None:
+        with self.lock:
+            live = [s for s in self.slots if s.proc.poll() is None and s.killed_for is None]
+        for s in live:
+            if _process_state(s.proc.pid) not in ("T", "t", "Z", ""):
+                self.store.heartbeat(s.claim.job_id, s.claim.token, self.settings.lease_s)
+
+    def _enforce_limits(self) -> None:
+        now = time.monotonic()
+        with self.lock:
+            live = [s for s in self.slots if s.killed_for is None]
+        pending = self.store.cancel_requests((s.claim.job_id, s.claim.token) for s in live) if live else {}
+        wall_now = time.time()
+        with self.lock:
+            for s in live:
+                if s.claim.job_id in pending and wall_now - pending[s.claim.job_id] > CANCEL_KILL_AFTER_S:
+                    log.warning("job %s: cancel not honoured in time, killing worker %d", s.claim.job_id, s.proc.pid)
+                    s.killed_for = "cancel"
+                    _signal(s.proc, signal.SIGKILL)
+                elif now > s.deadline:
+                    log.warning("job %s: wall-time backstop, killing worker %d", s.claim.job_id, s.proc.pid)
+                    s.killed_for = "wall_time"
+                    _signal(s.proc, signal.SIGKILL)
+
+    def _tick(self) -> None:
+        for job_id, status in self.store.reap_expired():
+            log.warning("job %s: lease expired, now %s", job_id, status)
+        with self.lock:
+            free = self.settings.workers - len(self.slots)
+        while free > 0 and not self.stopping.is_set():
+            claims = self.store.claim(f"{self.name}/starting", self.settings.lease_s, limit=1)
+            if not claims:
+                break
+            self._spawn(claims[0])
+            free -= 1
+
+    def _spawn(self, c: Claim) -> None:
+        req = json.loads(c.request_json)
+        wall = float(req.get("options", {}).get("max_wall_time_s", self.settings.job_wall_time_s))
+        r_fd, w_fd = os.pipe()
+        spec = {"db_url": self.db_url, "job_id": c.job_id, "token": c.token, "attempt": c.attempt,
+                "request_json": c.request_json, "lease_s": self.settings.lease_s,
+                "heartbeat_s": self.settings.heartbeat_period_s, "memory_mb": self.settings.job_memory_mb,
+                "progress_interval_s": 0.25, "parent_pid": os.getpid(), "report_fd": w_fd}
+        try:
+            proc = subprocess.Popen([sys.executable, "-m", "service.worker"], stdin=subprocess.PIPE,
+                                    cwd=os.getcwd(), env=_worker_env(), pass_fds=(w_fd,))
+            os.close(w_fd)
+            proc.stdin.write(json.dumps(spec).encode())
+            proc.stdin.close()
+        except Exception:
+            os.close(r_fd)
+            self.store.release(c.job_id, c.token, reason="worker could not be started")
+            raise
+        slot = Slot(c, proc, time.monotonic() + wall + self.settings.wall_time_grace_s)
+        slot.reader = threading.Thread(target=self._apply_reports, args=(slot, r_fd), daemon=True,
+                                       name=f"reports-{proc.pid}")
+        slot.reader.start()
+        with self.lock:
+            self.slots.append(slot)
+        log.info("job %s attempt %d: worker %d", c.job_id, c.attempt, proc.pid)
+
+    def _apply_reports(self, slot: Slot, fd: int) -> None:
+        """Apply a worker's reports to the database, fenced by its attempt's token, until it closes the pipe."""
+        c, lease_s = slot.claim, self.settings.lease_s
+        with os.fdopen(fd, "rb") as f:
+            for line in f:
+                try:
+                    msg = json.loads(line)
+                    op = msg.pop("op")
+                    if op == "heartbeat":
+                        self.store.heartbeat(c.job_id, c.token, lease_s, worker=msg.get("worker"))
+                    elif op == "progress":
+                        self.store.progress(c.job_id, c.token, msg["progress"])
+                    elif op == "finish":
+                        self.store.finish(c.job_id, c.token, **msg)
+                    elif op == "release":
+                        self.store.release(c.job_id, c.token, reason=msg.get("reason", "shutdown"))
+                except Exception:  # a lost report: the lease or the exit handling settles the job
+                    log.exception("job %s: could not apply a report of worker %d", c.job_id, slot.proc.pid)
+
+    def _reap_exited(self) -> int:
+        """Settle the jobs of exited workers; returns how many workers are still running."""
+        with self.lock:
+            exited = [s for s in self.slots if s.exited()]
+            self.slots = [s for s in self.slots if s not in exited]
+            left = len(self.slots)
+        for s in exited:
+            self._settle(s)
+        return left
+
+    def _settle(self, s: Slot) -> None:
+        rc, c = s.proc.returncode, s.claim
+        if s.killed_for == "cancel":
+            self.store.finish(c.job_id, c.token, status="cancelled")
+        elif s.killed_for == "wall_time":
+            wall = s.deadline - s.started
+            self.store.finish(c.job_id, c.token, status="failed", error={
+                "reason": "wall_time", "detail": f"hard kill: the attempt ran {wall:.0f} s (options.max_wall_time_s "
+                                                 f"+ {self.settings.wall_time_grace_s:g} s grace)"})
+        elif s.killed_for == "shutdown":
+            self.store.release(c.job_id, c.token, reason="shutdown")
+        else:
+            # a worker that settled its job already makes these writes no-ops (fenced by the token)
+            st = self.store.lost(c.job_id, c.token, detail=f"worker process {s.proc.pid} {_describe(rc)}")
+            if st:
+                log.warning("job %s: worker %d %s, job now %s", c.job_id, s.proc.pid, _describe(rc), st)
+
+
+def _signal(proc: subprocess.Popen, sig: int) -> None:
+    try:
+        proc.send_signal(sig)
+    except ProcessLookupError:
+        pass
+
+
+def _worker_env() -> dict:
+    env = dict(os.environ)
+    # the worker must import the same code as the service, wherever it was started from
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env["PYTHONPATH"] = here + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    return env
