@@ -117,7 +117,8 @@ def normalized_json(problem: RunningProblem) -> str:
 def solver_versions() -> dict:
     """What decides whether a stored result still answers a request: this service and the solver stack."""
     import importlib.metadata as md
-    out = {"runpredict": SERVICE_VERSION}
+    from solver import FORMULATION
+    out = {"runpredict": SERVICE_VERSION, "formulation": FORMULATION}
     for pkg in ("casadi", "numpy", "pydantic"):
         try:
             out[pkg] = md.version(pkg)

@@ -68,13 +68,15 @@ class _IterationCallback(ca.Callback):
 
     def eval(self, arg):
         inf_pr = inf_du = float("nan")
+        k = self.iteration
         if self.solver is not None:
             try:
                 it = self.solver.stats()["iterations"]
                 inf_pr, inf_du = float(it["inf_pr"][-1]), float(it["inf_du"][-1])
+                k = len(it["inf_pr"]) - 1          # Ipopt's own iteration number
             except Exception:  # stats not yet populated on the first call
                 pass
-        p = Progress(self.iteration, float(arg[1]), inf_pr, inf_du, time.perf_counter() - self.t0)
+        p = Progress(k, float(arg[1]), inf_pr, inf_du, time.perf_counter() - self.t0)
         self.iteration += 1
         stop = bool(self.fn(p)) if self.fn else False
         return [1 if stop else 0]
@@ -82,7 +84,8 @@ class _IterationCallback(ca.Callback):
 
 def _versions():
     import pydantic
-    return {"runpredict": "0.1.0", "casadi": ca.__version__, "ipopt": "bundled with casadi",
+    from . import FORMULATION
+    return {"runpredict": "0.1.0", "formulation": FORMULATION, "casadi": ca.__version__, "ipopt": "bundled with casadi",
             "numpy": np.__version__, "pydantic": pydantic.__version__, "python": platform.python_version()}
 
 

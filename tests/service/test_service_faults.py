@@ -36,7 +36,7 @@ def db_facts(db_url: str, job_id: str) -> dict:
 def test_sigkill_worker_mid_solve_requeues_and_finishes_once(service_factory, request, db):
     url = request.getfixturevalue("pg_url") if db == "postgresql" else None
     s = service_factory(url).start()
-    job = s.submit(tiny(6))
+    job = s.submit(tiny(60))
     first = s.wait_solving(job["id"], iteration=1)
     pid = worker_pid(first)
     os.kill(pid, signal.SIGKILL)
@@ -75,7 +75,7 @@ def test_a_job_that_kills_its_worker_every_time_fails_after_three_attempts(servi
 
 def test_worker_stopped_past_its_lease_cannot_overwrite(service_factory):
     s = service_factory(workers=2, lease_s=3, heartbeat_s=0.5).start()
-    job = s.submit(tiny(6))
+    job = s.submit(tiny(60))
     first = s.wait_solving(job["id"], iteration=1)
     stale = worker_pid(first)
     os.kill(stale, signal.SIGSTOP)
@@ -99,7 +99,7 @@ def test_worker_stopped_past_its_lease_cannot_overwrite(service_factory):
 
 def test_service_sigkilled_and_restarted_resumes_every_unfinished_job(service_factory):
     s = service_factory(lease_s=3, heartbeat_s=0.5).start()
-    a = s.submit(tiny(4))
+    a = s.submit(tiny(60))  # long enough (~0.1 s per iteration) to be caught mid-solve
     b = s.submit(tiny(3))  # still queued behind a (one worker)
     s.wait_solving(a["id"], iteration=1)
     s.stop(signal.SIGKILL)  # the service and (within 0.25 s, on their own) its workers are gone
