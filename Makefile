@@ -20,8 +20,7 @@ run: $(STAMP)
 # One solve in the foreground, no service: the paper's normal-running preset
 # (exit 3 = the solver did not converge within its limits; the result is still written and marked).
 solve: $(STAMP)
-	$(BIN)/runpredict solve --preset paper-normal --hessian limited-memory --max-iter 3000 \
-		--out result-paper-normal.json
+	$(BIN)/runpredict solve --preset paper-normal --out result-paper-normal.json
 
 # The whole test suite (slow solver cases included).
 test: $(STAMP)

@@ -23,7 +23,7 @@ def _problem_from_args(a):
     if a.arm_swing:
         fields["arm_swing"] = True
     opts = {k: getattr(a, k) for k in ("n_samples", "n_ctrl_support", "n_ctrl_flight", "n_support_nodes",
-                                        "max_iter", "max_wall_time_s", "hessian", "threads",
+                                        "max_iter", "max_wall_time_s", "hessian", "derivatives", "threads",
                                         "stance_spring_nm_per_rad_per_kg") if getattr(a, k) is not None}
     if opts:
         fields["options"] = SolverOptions(**opts)
@@ -116,6 +116,7 @@ def main(argv=None) -> int:
     s.add_argument("--n-ctrl-flight", dest="n_ctrl_flight", type=int)
     s.add_argument("--n-support-nodes", dest="n_support_nodes", type=int)
     s.add_argument("--hessian", choices=["exact", "gauss-newton", "limited-memory"])
+    s.add_argument("--derivatives", choices=["casadi", "nodal"])
     s.add_argument("--threads", type=int)
     s.add_argument("--stance-spring", dest="stance_spring_nm_per_rad_per_kg", type=float,
                    help="passive stance knee/ankle stiffness, N m/rad per kg of body mass")

@@ -40,7 +40,8 @@ class SolverOptions(BaseModel):
     threads: int = Field(1, ge=1, le=64, description="threads evaluating the node functions")
     max_iter: int = Field(1500, ge=1, le=20000)
     max_wall_time_s: float = Field(600.0, gt=0, le=7200)
-    tol: float = Field(1e-6, ge=1e-10, le=1e-2)
+    tol: float = Field(1e-4, ge=1e-10, le=1e-2, description="Ipopt's tol (scaled KKT error); constraint "
+                       "violation is held separately to constr_viol_tol")
     constr_viol_tol: float = Field(1e-7, ge=1e-10, le=1e-3)
     friction_mu: float = Field(0.8, gt=0, le=2.0, description="Coulomb friction (pyramid)")
     cop_band_m: float = Field(0.02, ge=0.0, le=0.1, description="CoP allowed this far fore/aft of the "
@@ -60,8 +61,11 @@ class SolverOptions(BaseModel):
                                         "acceleration term eps*sum((qdd/100 rad/s^2)^2) added to the "
                                         "torque cost (determines the light distal joints)")
     hessian: Literal["exact", "gauss-newton", "limited-memory"] = Field(
-        "exact", description="Ipopt Hessian: exact (AD, node by node), gauss-newton (the cost's "
-        "least-squares curvature, positive semi-definite) or L-BFGS")
+        "limited-memory", description="Ipopt Hessian: L-BFGS (default: the only setting measured to "
+        "converge so far), exact (AD, node by node) or gauss-newton (the cost's least-squares curvature)")
+    derivatives: Literal["casadi", "nodal"] = Field(
+        "casadi", description="first derivatives: CasADi's automatic ones of the whole NLP, or assembled "
+        "node by node (solver.nodal: the same values, 10-24x faster Jacobian; the Hessian is always nodal)")
     jit: bool = Field(False, description="compile the per-node functions with the C compiler")
 
 

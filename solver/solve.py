@@ -126,7 +126,8 @@ def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]
             "ipopt.mu_strategy": "adaptive",
             "ipopt.hessian_approximation": "limited-memory" if o.hessian == "limited-memory" else "exact"}
     # exact derivatives assembled node by node (solver.nodal); CasADi's own would be the same, slower
-    opts.update({"grad_f": derivatives["grad_f"], "jac_g": derivatives["jac_g"]})
+    if o.derivatives == "nodal":
+        opts.update({"grad_f": derivatives["grad_f"], "jac_g": derivatives["jac_g"]})
     if o.hessian == "exact":
         opts["hess_lag"] = derivatives["hess_lag"]
     elif o.hessian == "gauss-newton":

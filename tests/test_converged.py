@@ -1,0 +1,68 @@
+"""The paper's normal-running preset, solved with the default options, converges to a gait that obeys
+physical laws and lies in the range published for human running."""
+import numpy as np
+import pytest
+
+from solver.problem import RunningProblem
+from solver.solve import solve
+from conftest import result_generalized_forces
+
+
+@pytest.fixture(scope="module")
+def normal():
+    sol = solve(RunningProblem.preset("paper-normal"))
+    return sol, sol.to_dict()
+
+
+@pytest.mark.slow
+def test_paper_normal_converges(normal):
+    sol, d = normal
+    assert sol.success and d["solver"]["status"] == "Solve_Succeeded", d["solver"]["status"]
+    assert d["solver"]["max_constraint_violation"] <= 1e-6
+
+
+@pytest.mark.slow
+def test_momentum_balance_over_the_step(normal):
+    """Periodic step: the vertical impulse of the ground equals body weight x step time, the fore-aft
+    impulse vanishes (no net acceleration over a step)."""
+    c = normal[1]["checks"]
+    assert abs(c["vertical_impulse_ratio"] - 1) < 1e-3
+    assert abs(c["fore_aft_impulse_ratio"]) < 1e-3
+
+
+@pytest.mark.slow
+def test_gait_is_running(normal):
+    """A real flight phase; one loaded stance; knee flexed in stance and more in swing; forces and
+    torques of the order published for running at ~2 m/s (vertical GRF peak 1.5-3 body weights, e.g.
+    Cavanagh & Lafortune 1980, Novacheck 1998; peak joint moments a few N m/kg)."""
+    d = normal[1]
+    g, tr, c = d["gait"], d["trajectory"], d["checks"]
+    assert g["flight_time_s"] > 0.05
+    right, left = np.array(tr["contact"]["right"]), np.array(tr["contact"]["left"])
+    flight = ~right & ~left
+    assert flight.sum() >= 5 and not np.any(right & left)
+    assert 1.5 <= c["peak_vertical_grf_bw"] <= 3.0
+    assert c["peak_joint_torque_nm_per_kg"] < 5.0
+    names = d["model"]["dof_names"]
+    knee = np.degrees(np.array(tr["q"])[:, names.index("knee_angle_r")])
+    knee_l = np.degrees(np.array(tr["q"])[:, names.index("knee_angle_l")])
+    assert knee[right].min() > 10                   # flexed throughout stance
+    assert knee_l.max() > knee[right].max() + 15     # the swing knee flexes more than the stance knee
+    grf = np.array(tr["grf_n"]["right"])[:, 1] / (9.81 * d["model"]["total_mass_kg"])
+    assert grf[right].min() > -1e-6                 # the ground only pushes
+
+
+@pytest.mark.slow
+def test_support_samples_obey_the_urdf_equations_of_motion(normal):
+    """Pinocchio on the result's own URDF with the reported GRF and CoP: the global DOFs need no force
+    beyond the ground's, and the joint torques are the reported ones."""
+    d = normal[1]
+    W = 9.81 * d["model"]["total_mass_kg"]
+    tau = np.array(d["trajectory"]["tau"])
+    checked = 0
+    for k, loaded, gen in result_generalized_forces(d):
+        if loaded:
+            assert np.abs(gen[:6]).max() < 1e-7 * W
+            assert np.allclose(gen[6:], tau[k], atol=1e-7 * W)
+            checked += 1
+    assert checked >= 20
