@@ -66,12 +66,13 @@ import httpx
 
 TERMINAL = {"succeeded", "failed", "cancelled"}
 # A real, small solve: the paper's normal preset on the coarsest admitted grid (5 control points per
-# phase, 8 support nodes), L-BFGS, a few iterations: seconds, mostly the NLP build; it ends at the
-# iteration limit, i.e. the job fails with reason "solver".
+# phase, 8 support nodes), L-BFGS, a few iterations: seconds, mostly the NLP build.  The tolerances are
+# set out of reach (with looser ones the path may converge, depending on the
+# options), so it ends at the iteration limit, i.e. the job fails with reason "solver".
 def tiny(max_iter: int = 3, **options) -> dict:
     return {"preset": "paper-normal", "options": {"max_iter": max_iter, "hessian": "limited-memory",
                                                   "n_ctrl_support": 5, "n_ctrl_flight": 5, "n_support_nodes": 8,
-                                                  **options}}
+                                                  "tol": 1e-10, "constr_viol_tol": 1e-10, **options}}
 
 
 def _free_port() -> int:

@@ -129,3 +129,17 @@ def test_memory_cap(service_factory):
     end = s.wait_terminal(job["id"])
     assert end["status"] == "failed" and end["error"]["reason"] == "memory_limit", end
     assert end["attempts"] == 1  # a limit is not retried
+
+
+def test_a_converging_job_succeeds_and_is_reused(svc):
+    """The success path end to end: the paper's normal preset with the default options converges
+    (tests/test_converged.py checks its physics); the job succeeds, and an identical request is answered
+    from the stored result."""
+    job = svc.submit({"preset": "paper-normal"})
+    end = svc.wait_terminal(job["id"], timeout=1200)
+    assert end["status"] == "succeeded" and end["error"] is None and end["solver_status"] == "Solve_Succeeded"
+    res = svc.client.get(f"/v1/jobs/{job['id']}/result").json()
+    assert res["solver"]["success"] is True and set(res) >= SOLVER_KEYS
+    again = svc.submit({"preset": "paper-normal"})
+    again = svc.wait_terminal(again["id"], timeout=60)
+    assert again["status"] == "succeeded" and again["reused_from"] == job["id"]
