@@ -22,6 +22,7 @@ def main():
     ap.add_argument("--speeds", nargs="*", type=float, default=[2, 3, 4, 5])
     ap.add_argument("--packs", nargs="*", type=float, default=[0, 20])
     ap.add_argument("--heights", nargs="*", type=float, default=[1.60, 1.90])
+    ap.add_argument("--max-wall-time", type=float, default=None, help="per-solve Ipopt wall-time limit (s)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "ROBUSTNESS.md"))
     a = ap.parse_args()
     rows = ["", f"## {datetime.datetime.now().isoformat(timespec='minutes')}: `{' '.join(sys.argv)}`", "",
@@ -31,7 +32,8 @@ def main():
         for pk in a.packs:
             for h in a.heights:
                 try:
-                    p = RunningProblem(model="lower26", speed_mps=v, backpack_kg=pk, height_m=h)
+                    opts = {"max_wall_time_s": a.max_wall_time} if a.max_wall_time else {}
+                    p = RunningProblem(model="lower26", speed_mps=v, backpack_kg=pk, height_m=h, options=opts)
                 except (GaitError, ValueError) as e:
                     rows.append(f"| {v} | {pk} | {h} | rejected: {e} | | | | |")
                     continue
