@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run solve test bench clean
+.PHONY: run solve test bench bench-service clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -28,6 +28,14 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench_solver.py
+
+# The job service under HTTP load (issue 3): a real `runpredict serve` with 2 workers on a free loopback
+# port and a temporary SQLite file; wrk on GET /v1/jobs/{id} idle and while both cores solve, submissions
+# per second, queue overhead per job.  Needs wrk (Debian: apt-get install -y wrk).  ~3 minutes.
+# Writes bench/RESULTS.md between <!-- BEGIN service --> and <!-- END service -->.
+bench-service: $(STAMP)
+	@command -v wrk >/dev/null || { echo "bench-service needs wrk: apt-get install -y wrk"; exit 2; }
+	$(BIN)/python bench/bench_service.py $(ARGS)
 
 clean:
 	rm -rf $(VENV)

@@ -3,6 +3,7 @@ pydantic / gait errors -> field errors with the allowed range."""
 from __future__ import annotations
 
 import datetime as dt
+import functools
 import hashlib
 import json
 from typing import Iterable, Optional
@@ -115,7 +116,13 @@ def normalized_json(problem: RunningProblem) -> str:
 
 
 def solver_versions() -> dict:
-    """What decides whether a stored result still answers a request: this service and the solver stack."""
+    """What decides whether a stored result still answers a request: this service and the solver stack.
+    Read once per process (``importlib.metadata`` scans ``sys.path`` on every call: ~ms per submission)."""
+    return dict(_solver_versions())
+
+
+@functools.lru_cache(maxsize=1)
+def _solver_versions() -> dict:
     import importlib.metadata as md
     from solver import FORMULATION
     out = {"runpredict": SERVICE_VERSION, "formulation": FORMULATION}

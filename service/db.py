@@ -18,6 +18,11 @@ from sqlalchemy import Connection, Engine, create_engine, event
 from sqlalchemy.engine import make_url
 
 SQLITE_BUSY_TIMEOUT_MS = 30_000
+# Enough pooled SQLite connections for every thread that may hold one at once (the API's thread pool: 40
+# threads, anyio's default; the supervisor and one report reader per worker).  With SQLAlchemy's default
+# (5 + 10 overflow) a loaded API opened and closed a connection -- and ran the PRAGMAs below -- for most
+# requests, and threads queued for a connection (bench/bench_service.py).  SQLite connections are cheap.
+SQLITE_POOL_SIZE, SQLITE_MAX_OVERFLOW = 48, 16
 PG_IDLE_IN_TRANSACTION_MS = 60_000
 
 
@@ -27,7 +32,9 @@ def make_engine(url: str) -> Engine:
         if u.database and u.database != ":memory:":
             Path(u.database).expanduser().parent.mkdir(parents=True, exist_ok=True)
         engine = create_engine(u, connect_args={"timeout": SQLITE_BUSY_TIMEOUT_MS / 1000,
-                                                "check_same_thread": False})
+                                                "check_same_thread": False},
+                               **({} if u.database in (None, "", ":memory:") else
+                                  {"pool_size": SQLITE_POOL_SIZE, "max_overflow": SQLITE_MAX_OVERFLOW}))
 
         @event.listens_for(engine, "connect")
         def _on_connect(dbapi_conn, _record):

@@ -19,7 +19,7 @@ import uuid
 from dataclasses import dataclass
 from typing import Iterable, Optional
 
-from sqlalchemy import Engine, Row, and_, func, insert, select, update
+from sqlalchemy import Engine, Row, and_, bindparam, func, insert, select, update
 from sqlalchemy.exc import IntegrityError
 
 from .db import read_tx, write_tx
@@ -54,6 +54,12 @@ def _dumps(obj) -> str:
 JOB_COLS = tuple(Job.__table__.c)
 EVENT_COLS = tuple(JobEvent.__table__.c)
 RESULT_COLS = tuple(Result.__table__.c)
+
+
+# The statement of the hottest read (``GET /v1/jobs/{id}``), built once: constructing a 25-column select
+# per call costs more than executing it.
+_GET_JOB = select(*JOB_COLS).where(Job.id == bindparam("job_id"))
+_GET_OWNED_JOB = _GET_JOB.where(Job.owner == bindparam("owner"))
 
 
 def _fence(job_id: str, token: str):
@@ -126,11 +132,10 @@ class Store:
             return job, True
 
     def get(self, job_id: str, owner: Optional[str] = None) -> Optional[Row]:
-        q = select(*JOB_COLS).where(Job.id == job_id)
-        if owner is not None:
-            q = q.where(Job.owner == owner)
         with read_tx(self.engine) as conn:
-            return conn.execute(q).first()
+            if owner is None:
+                return conn.execute(_GET_JOB, {"job_id": job_id}).first()
+            return conn.execute(_GET_OWNED_JOB, {"job_id": job_id, "owner": owner}).first()
 
     def list(self, *, owner: Optional[str] = None, statuses: Iterable[str] = (), page_size: int = 20,
              page_token: Optional[str] = None) -> tuple[list[Row], Optional[str]]:

@@ -10,7 +10,10 @@ from ..errors import Unauthorized
 from ..store import Store
 
 
-def get_store(request: Request) -> Store:
+# Both dependencies are ``async def`` on purpose: they never block, and FastAPI would run a plain ``def``
+# dependency in the thread pool (a thread hop per dependency per request: 2 of the 3 hops of a GET, measured
+# in bench/bench_service.py).
+async def get_store(request: Request) -> Store:
     return request.app.state.store
 
 
@@ -19,7 +22,7 @@ def owner_of_token(token: str) -> str:
     return hashlib.sha256(token.encode()).hexdigest()[:32]
 
 
-def get_owner(request: Request) -> str:
+async def get_owner(request: Request) -> str:
     """``""`` when the service has no tokens; otherwise the caller's token must be one of them, and the
     caller sees only its own jobs."""
     tokens = request.app.state.settings.api_tokens
