@@ -372,8 +372,10 @@ def render(res: dict, args) -> str:
               "Queue overhead per job: tiny real jobs (paper-normal, 5/5 control points, 8 support nodes, L-BFGS, "
               "3 iterations), one at a time. *wait* = `started_at − created_at` (POST to the claim; the pool "
               "polls every `poll_s`); *worker up* = claim until the worker process reported itself (process start, "
-              "imports; polled every 10 ms); *rest* = `finished_at − started_at − solve_seconds` (worker start + "
-              "result serialization, report and terminal write); `solve_seconds` includes the NLP build.", "",
+              "imports; polled every 10 ms); *rest* = `finished_at − started_at − solve_seconds`: process start and "
+              "imports (the solver's, with CasADi, come after *worker up* and before `solve()` starts its clock), then "
+              "result serialization, the report and the terminal write; the timestamps cannot split these. "
+              "`solve_seconds` includes the NLP build.", "",
               "| job | POST (ms) | wait (s) | worker up (s) | solve_seconds | rest (s) | POST to terminal (s) | status |",
               "|---|---|---|---|---|---|---|---|"]
     for i, o in enumerate(ov, 1):
