@@ -16,7 +16,7 @@ from fastapi import FastAPI
 from starlette.concurrency import run_in_threadpool
 
 from . import errors
-from .api import jobs, ops
+from .api import exports, jobs, ops, pages
 from .convert import SERVICE_VERSION
 from .db import make_engine
 from .pool import WorkerPool
@@ -53,7 +53,7 @@ def create_app(settings: Optional[Settings] = None) -> FastAPI:
         app.state.pool = pool
         if pool:
             pool.start()
-        app.state.playback = start_playback(app, settings, store)
+        app.state.playback = await run_in_threadpool(start_playback, app, settings, store)
         log.info("runpredict service: %s, %d worker(s)", engine.url.render_as_string(hide_password=True),
                  settings.workers)
         try:
@@ -72,8 +72,11 @@ def create_app(settings: Optional[Settings] = None) -> FastAPI:
                               "problem details.")
     app.state.settings = settings
     app.state.shutting_down = False
+    app.state.playback = None
     errors.install(app)
     app.add_middleware(errors.BodySizeLimit, limit=settings.max_body_bytes)
     app.include_router(jobs.router)
+    app.include_router(exports.router)
+    app.include_router(pages.router)
     app.include_router(ops.router)
     return app

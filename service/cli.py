@@ -26,6 +26,10 @@ def add_commands(sub, solve_parser: argparse.ArgumentParser | None = None) -> No
     s.add_argument("--job-wall-time-s", dest="job_wall_time_s", type=float)
     s.add_argument("--job-memory-mb", dest="job_memory_mb", type=int)
     s.add_argument("--shutdown-grace-s", dest="shutdown_grace_s", type=float)
+    s.add_argument("--playback-port", dest="playback_port", type=int,
+                   help="port of the browser playback server (default 8080, 0: any free port; RUNPREDICT_PLAYBACK_PORT)")
+    s.add_argument("--no-playback", dest="playback", action="store_const", const=False,
+                   help="do not start the playback server (RUNPREDICT_PLAYBACK=false)")
     s.add_argument("--log-level", dest="log_level", default="info",
                    choices=["critical", "error", "warning", "info", "debug"])
     s.set_defaults(func=cmd_serve)
@@ -109,7 +113,7 @@ def cmd_serve(a) -> int:
 
     from .app import create_app
     settings = _settings(a, ("host", "port", "workers", "database_url", "data_dir", "lease_s", "job_wall_time_s",
-                             "job_memory_mb", "shutdown_grace_s"))
+                             "job_memory_mb", "shutdown_grace_s", "playback_port", "playback"))
     logging.basicConfig(level=a.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     config = uvicorn.Config(create_app(settings), host=settings.host, port=settings.port, log_level=a.log_level,
                             timeout_graceful_shutdown=max(1, int(min(5.0, settings.shutdown_grace_s))),

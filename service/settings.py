@@ -48,6 +48,12 @@ class Settings(BaseSettings):
     reuse_results: bool = Field(True, description="identical normalized requests may reuse a converged result")
     migrate_on_start: bool = True
     playback: bool = Field(True, description="start the playback server (issue 4) when it is installed")
+    playback_host: Optional[str] = Field(None, description="bind address of the playback server (viser); "
+                                         "default: the same as host")
+    playback_port: int = Field(8080, ge=0, le=65535, description="port of the playback server (0: any free "
+                               "port; a busy port moves to the next free one, the redirect says which)")
+    playback_ticket_ttl_s: float = Field(3600.0, gt=0, le=7 * 86400, description="with API tokens: how long a "
+                                         "playback link issued by GET /v1/jobs/{id}/playback stays valid")
 
     @field_validator("api_tokens", mode="before")
     @classmethod
@@ -61,6 +67,10 @@ class Settings(BaseSettings):
         if self.database_url:
             return self.database_url
         return f"sqlite:///{Path(self.data_dir).expanduser() / 'runpredict.db'}"
+
+    @property
+    def playback_bind_host(self) -> str:
+        return self.playback_host or self.host
 
     @property
     def heartbeat_period_s(self) -> float:

@@ -59,6 +59,23 @@ def _load(store: Store, job_id: str, owner: str):
     return row
 
 
+def load_result(store: Store, job_id: str, owner: str):
+    """``(job row, result row)``; 404 for an unknown job, 409 while there is no result (not finished, or
+    finished without one).  Shared by ``/result``, the exports and the offline playback."""
+    row = _load(store, job_id, owner)
+    if row.result_id is None:
+        if row.status in TERMINAL:
+            raise Conflict(f"the job is {row.status} and produced no result", kind="no-result", job_status=row.status)
+        raise Conflict(f"the job is {row.status}; the result exists once it has finished", kind="not-finished",
+                       job_status=row.status)
+    return row, store.result(row.result_id)
+
+
+def result_headers(row, res) -> dict:
+    return {"RunPredict-Job-Status": row.status, "RunPredict-Solver-Success": "true" if res.success else "false",
+            "RunPredict-Solver-Status": res.solver_status}
+
+
 @router.post("/jobs", status_code=202, response_model=JobPublic, responses={202: {"headers": {"Location": {}}}},
              summary="Submit a running problem")
 def submit(request: Request, body: JobCreate, store: Store = Depends(get_store), owner: str = Depends(get_owner),
@@ -124,17 +141,9 @@ def result(job_id: str, store: Store = Depends(get_store), owner: str = Depends(
     """Exactly the JSON ``runpredict solve`` writes.  A solve that did not converge returns its
     diagnostics: ``solver.success`` is false and the headers say ``RunPredict-Job-Status: failed``.
     409 while the job is not finished (or when it ended without a result)."""
-    row = _load(store, job_id, owner)
-    if row.result_id is None:
-        if row.status in TERMINAL:
-            raise Conflict(f"the job is {row.status} and produced no result", kind="no-result", job_status=row.status)
-        raise Conflict(f"the job is {row.status}; the result exists once it has finished", kind="not-finished",
-                       job_status=row.status)
-    res = store.result(row.result_id)
+    row, res = load_result(store, job_id, owner)
     etag = '"' + res.id + '"'
-    headers = {"ETag": etag, "RunPredict-Job-Status": row.status,
-               "RunPredict-Solver-Success": "true" if res.success else "false",
-               "RunPredict-Solver-Status": res.solver_status}
+    headers = {"ETag": etag, **result_headers(row, res)}
     if _matches(if_none_match, etag):
         return Response(status_code=304, headers=headers)
     return Response(res.result_json, media_type="application/json", headers=headers)

@@ -1,0 +1,356 @@
+"""One browser tab: its own scene, controls and plots (viser's per-client ``client.scene`` and
+``client.gui``), and its play state.  The server's ticker calls :meth:`Session.tick` ~30 times a second.
+
+Controls (main panel): play/pause, one frame back/forward (one sample of the result), loop, time
+scrubber in seconds with the stride number and % of stride beside it, speed 0.1x-2x, number of strides,
+camera follow, the current phase (support right/left, flight), a job selector, and the job to compare
+(a ghost runner, phase-aligned: at the same % of stride, carried forward at the main runner's speed).
+Plots (a panel docked on the right): joint angles of the chosen joints, their torques, and the ground
+reaction force components in body weights, with a cursor at the current % of stride.
+"""
+from __future__ import annotations
+
+import html
+import logging
+import threading
+import time
+from typing import Optional
+
+import numpy as np
+
+from . import plots
+from .jobs import JobSource, JobView
+from .motion import Motion
+from .scene import GHOST, RunnerNodes, add_ground
+from .selection import Selection
+
+log = logging.getLogger("runpredict.playback")
+
+PLOT_PERIOD_S = 0.15     # plots refresh at most this often while playing
+STATUS_POLL_S = 2.0      # an unfinished job is looked up again this often
+NONE = "(none)"
+
+
+def banner_html(job: Optional[JobView], message: Optional[str] = None) -> str:
+    """The coloured state line at the top of the controls."""
+    if job is None:
+        text, color = message or "no job selected: choose one below", "#555"
+    elif job.status == "succeeded":
+        text, color = f"Converged ({job.solver_status})", "#1b7f3b"
+    elif job.has_result:
+        text, color = (f"NOT CONVERGED (status {job.solver_status or '?'}): the solver's last iterate, "
+                       f"not a physical gait"), "#b3261e"
+    else:
+        text, color = job.state_text(), "#8a5a00"
+    if message and job is not None:
+        text += " - " + message
+    return (f'<div class="rp-banner" style="padding:6px 8px;border-radius:4px;color:white;background:{color};'
+            f'font-weight:600;font-size:13px">{html.escape(text)}</div>')
+
+
+def inputs_markdown(job: JobView, result: Optional[dict]) -> str:
+    r = job.request
+    lines = [f"**Job** `{job.id}`" + (f" (preset {job.preset})" if job.preset else ""),
+             f"**Runner**: {r.get('height_m')} m, {r.get('mass_kg')} kg, {r.get('sex')}; model {r.get('model')}",
+             f"**Speed** {r.get('speed_mps')} m/s, **backpack** {r.get('backpack_kg') or 0:g} kg"]
+    if result:
+        g = result.get("gait", {})
+        s = result.get("solver", {})
+        lines.append(f"**Step** {g.get('step_length_m', 0):.3f} m in {g.get('step_time_s', 0):.3f} s "
+                     f"(support {g.get('support_time_s', 0):.3f} s, flight {g.get('flight_time_s', 0):.3f} s, "
+                     f"{g.get('cadence_steps_per_min', 0):.0f} steps/min)")
+        lines.append(f"**Solver**: {s.get('status')} after {s.get('iterations')} iterations; "
+                     f"build {s.get('build_time_s', 0):.1f} s, solve {s.get('solve_time_s', 0):.1f} s")
+        c = result.get("checks", {})
+        if c:
+            lines.append(f"**Checks**: vertical impulse ratio {c.get('vertical_impulse_ratio', float('nan')):.3f}, "
+                         f"peak vertical GRF {c.get('peak_vertical_grf_bw', float('nan')):.2f} BW")
+    if job.solve_seconds is not None:
+        lines.append(f"**Job time** {job.solve_seconds:.1f} s")
+    return "  \n".join(lines)
+
+
+class Session:
+    def __init__(self, client, source: JobSource, selection: Selection, api_base: str):
+        self.client, self.source, self.sel, self.api_base = client, source, selection, api_base
+        self.owner = selection.owner if selection.owner is not None else ""
+        self.lock = threading.RLock()
+        self.closed = False
+        self.job: Optional[JobView] = None
+        self.motion: Optional[Motion] = None
+        self.ghost_motion: Optional[Motion] = None
+        self.runner: Optional[RunnerNodes] = None
+        self.ghost: Optional[RunnerNodes] = None
+        self.t = 0.0
+        self.playing = False
+        self.last_tick = time.monotonic()
+        self.last_plot = 0.0
+        self.last_poll = time.monotonic()
+        self.choices: dict[str, str] = {}
+        self._build_gui()
+        if selection.error and not selection.job:
+            self.banner.content = banner_html(None, selection.error)
+        if selection.job:
+            self.load(selection.job, compare=selection.compare, plots_choice=plots.FIG14 if selection.plots == "spine"
+                      else None, message=selection.error)
+            if selection.error:  # e.g. an expired ticket: say so, show nothing
+                self._clear_scene()
+
+    # ------------------------------------------------------------------ GUI
+    def _build_gui(self) -> None:
+        gui = self.client.gui
+        gui.configure_theme(control_width="large", show_share_button=False)
+        self.banner = gui.add_html(banner_html(None))
+        self.title = gui.add_markdown("")
+        with gui.add_folder("Playback"):
+            self.play = gui.add_button("Play", icon=None)
+            self.frames = gui.add_button_group("Step one frame", ("◀ frame", "frame ▶"))
+            self.time = gui.add_slider("Time (s)", min=0.0, max=1.0, step=0.001, initial_value=0.0)
+            self.where = gui.add_text("Stride", initial_value="-", disabled=True)
+            self.phase = gui.add_text("Phase", initial_value="-", disabled=True)
+            self.speed = gui.add_slider("Speed (x)", min=0.1, max=2.0, step=0.1, initial_value=1.0)
+            self.loop = gui.add_checkbox("Loop", initial_value=True)
+            self.n_strides = gui.add_slider("Strides", min=1, max=10, step=1, initial_value=3)
+            self.follow = gui.add_checkbox("Camera follows", initial_value=True)
+        with gui.add_folder("Job and comparison"):
+            self.job_dd = gui.add_dropdown("Job", (NONE,), initial_value=NONE)
+            self.cmp_dd = gui.add_dropdown("Compare (ghost)", (NONE,), initial_value=NONE)
+            self.fig14 = gui.add_button("Figure 14: spine angles, normal vs backpack")
+            self.links = gui.add_markdown("")
+        with gui.add_folder("Inputs and solver", expand_by_default=False):
+            self.inputs = gui.add_markdown("")
+        self.panel = gui.add_panel()
+        with self.panel.add_tab("Plots"):
+            self.joint_dd = gui.add_dropdown("Joint angles", (plots.FIG14,), initial_value=plots.FIG14)
+            self.p_angles = self._empty_plot()
+            self.p_torques = self._empty_plot()
+            self.p_grf = self._empty_plot()
+        self.panel.dock_right()
+        self.panel.set_width(460)
+
+        self.play.on_click(lambda e: self._set_playing(not self.playing))
+        self.frames.on_click(lambda e: self._step(-1 if e.target.value.startswith("◀") else 1))
+        self.time.on_update(self._user_time)
+        self.n_strides.on_update(lambda e: e.client is not None and self._set_strides(int(self.n_strides.value)))
+        self.job_dd.on_update(lambda e: e.client is not None and self._pick_job())
+        self.cmp_dd.on_update(lambda e: e.client is not None and self._pick_compare())
+        self.joint_dd.on_update(lambda e: self._plots(force=True))
+        self.fig14.on_click(lambda e: self.figure14())
+
+    def _empty_plot(self):
+        x = np.array([0.0, 100.0])
+        return self.client.gui.add_uplot((x, x * 0), ({"label": "% stride"}, {"label": "-"}), height=230,
+                                         scales=plots.SCALES, axes=plots.AXES, legend=plots.LEGEND)
+
+    def _refresh_lists(self) -> None:
+        jobs = self.source.with_results(self.owner)
+        self.choices = {j.label(): j.id for j in jobs}
+        labels = tuple(self.choices)
+        cur = self.job.label() if self.job else NONE
+        opts = labels if cur in labels else ((cur,) + labels if self.job else (NONE,) + labels)
+        self.job_dd.options = opts or (NONE,)
+        self.job_dd.value = cur if cur in opts else opts[0]
+        cmp_opts = (NONE,) + tuple(lbl for lbl in labels if not self.job or self.choices[lbl] != self.job.id)
+        self.cmp_dd.options = cmp_opts
+        self.cmp_dd.value = self._ghost_label() if self._ghost_label() in cmp_opts else NONE
+
+    def _ghost_label(self) -> str:
+        gid = getattr(self, "ghost_id", None)
+        return next((lbl for lbl, i in self.choices.items() if i == gid), NONE)
+
+    # ------------------------------------------------------------------ loading
+    def load(self, job_id: str, compare: Optional[str] = None, plots_choice: Optional[str] = None,
+             message: Optional[str] = None) -> None:
+        with self.lock:
+            job = self.source.job(job_id, self.owner)
+            self._clear_scene()
+            self.job, self.motion, self.ghost_motion, self.ghost_id = job, None, None, None
+            if job is None:
+                self.banner.content = banner_html(None, message or f"no job {job_id!r}")
+                self.title.content = ""
+                self._refresh_lists()
+                return
+            result = self.source.result(job)
+            self.banner.content = banner_html(job, message)
+            self.title.content = f"### {html.escape(job.label())}\n{html.escape(job.state_text())}"
+            self.inputs.content = inputs_markdown(job, result)
+            self.links.content = (f"[offline copy]({self.api_base}/v1/jobs/{job.id}/playback.html) · "
+                                  f"[result JSON]({self.api_base}/v1/jobs/{job.id}/result) · exports: " + " · ".join(
+                                      f"[{f}]({self.api_base}/v1/jobs/{job.id}/export/{f})"
+                                      for f in ("csv", "opensim", "bvh", "urdf")) if job.has_result else "")
+            if result is not None:
+                try:
+                    self.motion = Motion(result, n_strides=int(self.n_strides.value))
+                except Exception as e:  # a result the playback cannot read: say so, do not crash the tab
+                    log.exception("playback of job %s", job.id)
+                    self.banner.content = banner_html(job, f"this result cannot be played: {e}")
+            self._refresh_lists()
+            if self.motion is None:
+                return
+            m = self.motion
+            self.world = add_ground(self.client.scene, m)
+            self.runner = RunnerNodes(self.client.scene, m)
+            self.joint_dd.options = tuple(plots.joint_choices(m))
+            self.joint_dd.value = plots_choice if plots_choice in self.joint_dd.options else (
+                self.joint_dd.value if self.joint_dd.value in self.joint_dd.options else self.joint_dd.options[0])
+            self.time.max = round(m.duration, 3)
+            self.time.step = 0.001
+            self.t = 0.0
+            self.set_compare(compare)
+            self._render(force_plots=True)
+
+    def _clear_scene(self) -> None:
+        for r in (self.runner, self.ghost):
+            if r is not None:
+                r.remove()
+        self.runner = self.ghost = None
+
+    def set_compare(self, job_id: Optional[str]) -> None:
+        with self.lock:
+            if self.ghost is not None:
+                self.ghost.remove()
+            self.ghost, self.ghost_motion, self.ghost_id = None, None, None
+            if job_id and self.motion is not None:
+                job = self.source.job(job_id, self.owner)
+                result = self.source.result(job) if job else None
+                if result is None:
+                    self.client.add_notification("Compare", f"job {job_id} has no result to compare with",
+                                                 color="red", auto_close_seconds=6.0)
+                else:
+                    self.ghost_id = job.id
+                    self.ghost_motion = Motion(result, n_strides=1)
+                    self.ghost = RunnerNodes(self.client.scene, self.ghost_motion, prefix=GHOST, ghost=True)
+            self._refresh_lists()
+            self._render(force_plots=True)
+
+    def figure14(self) -> None:
+        """Compare with the newest job on the other side of the backpack question, spine angles shown."""
+        if self.job is None or self.motion is None:
+            return
+        loaded = (self.job.request.get("backpack_kg") or 0) > 0
+        other = next((j for j in self.source.with_results(self.owner)
+                      if j.id != self.job.id and ((j.request.get("backpack_kg") or 0) > 0) != loaded), None)
+        if other is None:
+            self.client.add_notification(
+                "Figure 14", "no job " + ("without" if loaded else "with") + " a backpack to compare with: submit "
+                + ("paper-normal" if loaded else "paper-backpack") + " first", color="yellow", auto_close_seconds=8.0)
+            return
+        self.joint_dd.value = plots.FIG14
+        self.set_compare(other.id)
+
+    def _pick_job(self) -> None:
+        jid = self.choices.get(self.job_dd.value)
+        if jid and (self.job is None or jid != self.job.id):
+            self.load(jid)
+
+    def _pick_compare(self) -> None:
+        self.set_compare(self.choices.get(self.cmp_dd.value))
+
+    # ------------------------------------------------------------------ play state
+    def _set_playing(self, on: bool) -> None:
+        with self.lock:
+            if self.motion is None:
+                return
+            if on and self.t >= self.motion.duration - 1e-9:
+                self.t = 0.0
+            self.playing = on
+            self.play.label = "Pause" if on else "Play"
+            self.last_tick = time.monotonic()
+
+    def _step(self, n: int) -> None:
+        with self.lock:
+            if self.motion is None:
+                return
+            self._set_playing(False)
+            dt = float(self.motion.t[1] - self.motion.t[0])
+            self.t = float(np.clip(round(self.t / dt) * dt + n * dt, 0.0, self.motion.duration))
+            self._render(force_plots=True)
+
+    def _user_time(self, event) -> None:
+        if event.client is None:  # our own update from the ticker
+            return
+        with self.lock:
+            self.t = float(self.time.value)
+            self._render(force_plots=True)
+
+    def _set_strides(self, n: int) -> None:
+        with self.lock:
+            if self.motion is None:
+                return
+            frac = self.t / self.motion.duration if self.motion.duration else 0.0
+            self.motion.n_strides = n
+            self.time.max = round(self.motion.duration, 3)
+            self.t = frac * self.motion.duration
+            self.runner.add_decorations()
+            self._render(force_plots=False)
+
+    def tick(self) -> None:
+        """Advance the clock while playing; look an unfinished job up again now and then."""
+        now = time.monotonic()
+        with self.lock:
+            if self.closed:
+                return
+            if self.motion is None:
+                if self.job is not None and not self.job.has_result and now - self.last_poll > STATUS_POLL_S \
+                        and self.job.status not in ("cancelled",) and not self.sel.error:
+                    self.last_poll = now
+                    fresh = self.source.job(self.job.id, self.owner)
+                    if fresh is not None and (fresh.status != self.job.status or fresh.has_result):
+                        self.load(self.job.id)
+                return
+            dt = now - self.last_tick
+            self.last_tick = now
+            if not self.playing:
+                return
+            self.t += dt * float(self.speed.value)
+            d = self.motion.duration
+            if self.t >= d:
+                if self.loop.value:
+                    self.t %= d
+                else:
+                    self.t = d
+                    self._set_playing(False)
+            self._render(force_plots=False)
+
+    # ------------------------------------------------------------------ drawing
+    def _render(self, force_plots: bool) -> None:
+        m = self.motion
+        if m is None or self.runner is None:
+            return
+        t = self.t
+        k, tau, _, _ = m.locate(t)
+        with self.client.atomic():
+            self.runner.set_time(t)
+            if self.ghost is not None:
+                g = self.ghost_motion
+                frac = tau / m.T if m.T else 0.0
+                self.ghost.set_time(frac * g.T, dx=k * m.D + frac * (m.D - g.D))
+            self.time.value = round(t, 3)
+            self.where.value = f"stride {k + 1}/{m.n_strides} · {m.percent(t):5.1f} % · {tau:.3f} s of {m.T:.3f} s"
+            self.phase.value = m.phase(t)
+            self._follow(m.q_at(t)[m.ix] if self.follow.value else m.st.q[0, m.ix])
+        now = time.monotonic()
+        if force_plots or now - self.last_plot > PLOT_PERIOD_S:
+            self.last_plot = now
+            self._plots()
+
+    def _follow(self, x: float) -> None:
+        """Keep the runner in view: move the world back by the distance run (the camera stays)."""
+        self.world.position = (-(x - self.motion.st.q[0, self.motion.ix]), 0.0, 0.0)
+
+    def _plots(self, force: bool = False) -> None:
+        m = self.motion
+        if m is None:
+            return
+        pct = m.percent(self.t)
+        choice = self.joint_dd.value
+        for handle, kind in ((self.p_angles, "angles"), (self.p_torques, "torques"), (self.p_grf, "grf")):
+            data, series, title = plots.curves(kind, m, choice, pct, self.ghost_motion)
+            if handle.series != series or handle.title != title:
+                handle.series = series
+                handle.title = title
+            handle.data = data
+
+    def close(self) -> None:
+        with self.lock:
+            self.closed = True
