@@ -120,11 +120,10 @@ class Session:
         with gui.add_folder("Inputs and solver", expand_by_default=False):
             self.inputs = gui.add_markdown("")
         self.panel = gui.add_panel()
-        with self.panel.add_tab("Plots"):
-            self.joint_dd = gui.add_dropdown("Joint angles", (plots.FIG14,), initial_value=plots.FIG14)
-            self.p_angles = self._empty_plot()
-            self.p_torques = self._empty_plot()
-            self.p_grf = self._empty_plot()
+        self.plot_tab = self.panel.add_tab("Plots")
+        with self.plot_tab:
+            self.joint_dd = gui.add_dropdown("Joint angles", (plots.FIG14,), initial_value=plots.FIG14, order=0)
+        self.p_handles = {}
         self.panel.dock_right()
         self.panel.set_width(460)
 
@@ -136,11 +135,6 @@ class Session:
         self.cmp_dd.on_update(lambda e: e.client is not None and self._pick_compare())
         self.joint_dd.on_update(lambda e: self._plots(force=True))
         self.fig14.on_click(lambda e: self.figure14())
-
-    def _empty_plot(self):
-        x = np.array([0.0, 100.0])
-        return self.client.gui.add_uplot((x, x * 0), ({"label": "% stride"}, {"label": "-"}), height=230,
-                                         scales=plots.SCALES, axes=plots.AXES, legend=plots.LEGEND)
 
     def _refresh_lists(self) -> None:
         jobs = self.source.with_results(self.owner)
@@ -339,17 +333,25 @@ class Session:
         self.world.position = (-(x - self.motion.st.q[0, self.motion.ix]), 0.0, 0.0)
 
     def _plots(self, force: bool = False) -> None:
+        """Update the curves; a plot whose series change is replaced whole (a series update and a data
+        update arriving apart would briefly disagree in length in the browser)."""
         m = self.motion
         if m is None:
             return
         pct = m.percent(self.t)
         choice = self.joint_dd.value
-        for handle, kind in ((self.p_angles, "angles"), (self.p_torques, "torques"), (self.p_grf, "grf")):
+        for order, kind in enumerate(("angles", "torques", "grf"), start=1):
             data, series, title = plots.curves(kind, m, choice, pct, self.ghost_motion)
-            if handle.series != series or handle.title != title:
-                handle.series = series
-                handle.title = title
-            handle.data = data
+            h = self.p_handles.get(kind)
+            if h is not None and h.series == series and h.title == title:
+                h.data = data
+                continue
+            if h is not None:
+                h.remove()
+            with self.plot_tab:
+                self.p_handles[kind] = self.client.gui.add_uplot(
+                    data, series, title=title, height=230, scales=plots.SCALES, axes=plots.AXES,
+                    legend=plots.LEGEND, order=order)
 
     def close(self) -> None:
         with self.lock:

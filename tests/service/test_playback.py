@@ -1,0 +1,317 @@
+"""Issue 4 against a real ``runpredict serve`` (API + playback server in one process, one real solver
+worker) with real, tiny jobs (3 L-BFGS iterations on the coarsest grid: they end ``failed`` with reason
+``solver`` and a stored, unconverged result), driven in headless Chromium from Debian's ``chromium``
+package by Playwright (no browser download; WebGL in software via SwiftShader).
+
+Every browser test fails on a console error or an uncaught page error, and keeps its screenshots in
+``tmp/artifacts/playback/`` (``RUNPREDICT_TEST_ARTIFACTS`` to put them elsewhere).
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import shutil
+import time
+import zipfile
+from pathlib import Path
+
+import httpx
+import numpy as np
+import pytest
+
+from svc_fixtures import Service, _free_port, tiny
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
+                 "--disable-background-networking"]
+ARTIFACTS = Path(os.environ.get("RUNPREDICT_TEST_ARTIFACTS", Path(__file__).resolve().parents[2] / "tmp" /
+                                "artifacts")) / "playback"
+TINY_BACKPACK = dict(tiny(), preset="paper-backpack")
+
+pytestmark = pytest.mark.timeout(300)
+
+
+@pytest.fixture(scope="module")
+def svc(tmp_path_factory):
+    """The service with playback on, and its jobs: ``normal`` and ``backpack`` (finished, unconverged,
+    with results; the backpack one was still queued when first looked at) and ``cancelled`` (no result)."""
+    d = tmp_path_factory.mktemp("playback")
+    s = Service(f"sqlite:///{d / 'jobs.db'}", d, playback="true", playback_port=_free_port())
+    s.start()
+    try:
+        normal = s.submit(tiny())
+        backpack = s.submit(TINY_BACKPACK)
+        cancelled = s.submit(dict(tiny(), options=dict(tiny()["options"], max_iter=4)))
+        s.client.post(f"/v1/jobs/{cancelled['id']}:cancel")
+        s.jobs = {"normal": s.wait_terminal(normal["id"]),
+                  "cancelled": s.job(cancelled["id"])}
+        s.jobs["backpack"] = s.wait_terminal(backpack["id"])
+        yield s
+    finally:
+        s.stop()
+        s.client.close()
+
+
+def test_jobs_are_what_the_tests_assume(svc):
+    for k in ("normal", "backpack"):
+        j = svc.jobs[k]
+        assert j["status"] == "failed" and j["error"]["reason"] == "solver" and j["result_available"], j
+    assert svc.jobs["cancelled"]["status"] == "cancelled" and not svc.jobs["cancelled"]["result_available"]
+
+
+# ---------------------------------------------------------------------------------------------- exports API
+@pytest.mark.parametrize("fmt", ["csv", "opensim", "bvh", "urdf"])
+def test_export_endpoint_returns_the_export_of_the_stored_result(svc, fmt):
+    from web.exports import export
+    jid = svc.jobs["normal"]["id"]
+    r = svc.client.get(f"/v1/jobs/{jid}/export/{fmt}")
+    assert r.status_code == 200, r.text
+    result = svc.client.get(f"/v1/jobs/{jid}/result").json()
+    assert r.content == export(result, fmt)  # a thin wrapper: exactly the library's bytes
+    assert r.headers["content-disposition"] == f'attachment; filename="runpredict-{jid[:8]}' + {
+        "csv": ".csv", "opensim": ".zip", "bvh": ".bvh", "urdf": ".urdf"}[fmt] + '"'
+    assert r.headers["runpredict-solver-success"] == "false" and r.headers["runpredict-job-status"] == "failed"
+    if fmt == "csv":
+        header = next(csv.reader(io.StringIO(r.text)))
+        assert header[0] == "time_s" and "q_knee_angle_r_deg" in header
+    elif fmt == "opensim":
+        assert "model.osim" in zipfile.ZipFile(io.BytesIO(r.content)).namelist()
+
+
+def test_export_options_and_errors(svc):
+    jid = svc.jobs["normal"]["id"]
+    bvh = svc.client.get(f"/v1/jobs/{jid}/export/bvh", params={"fps": 30, "unit": "m"})
+    assert bvh.status_code == 200 and "Frame Time: 0.0333333" in bvh.text
+    for path, status in [(f"/v1/jobs/{jid}/export/obj", 422), (f"/v1/jobs/{jid}/export/csv?fps=30", 422),
+                         ("/v1/jobs/00000000-0000-0000-0000-000000000000/export/csv", 404),
+                         ("/v1/jobs/not-a-job/export/csv", 404),
+                         (f"/v1/jobs/{svc.jobs['cancelled']['id']}/export/csv", 409)]:
+        r = svc.client.get(path)
+        assert r.status_code == status, (path, r.text)
+        assert r.headers["content-type"].startswith("application/problem+json")
+    spec = svc.client.get("/openapi.json").json()
+    op = spec["paths"]["/v1/jobs/{job_id}/export/{fmt}"]["get"]
+    assert {"404", "409"} <= set(op["responses"])
+    assert set(spec["components"]["schemas"]["ExportFormat"]["enum"]) == {"csv", "opensim", "bvh", "urdf"}
+    assert {"/v1/jobs/{job_id}/playback", "/v1/jobs/{job_id}/playback.html", "/"} <= set(spec["paths"])
+
+
+# ---------------------------------------------------------------------------------------------- pages API
+def test_index_lists_jobs_with_status_inputs_solve_time_and_links(svc):
+    r = svc.client.get("/")
+    assert r.status_code == 200 and r.headers["content-type"].startswith("text/html")
+    page = r.text
+    for k in ("normal", "backpack", "cancelled"):
+        j = svc.jobs[k]
+        assert f'data-job="{j["id"]}"' in page and f'/v1/jobs/{j["id"]}/playback"' in page
+    assert "Maximum_Iterations_Exceeded" in page and "cancelled" in page and "backpack 10.2 kg" in page
+    assert f"{svc.jobs['normal']['solve_seconds']:.1f} s" in page
+    assert f'/v1/jobs/{svc.jobs["normal"]["id"]}/export/opensim' in page
+    assert f'/v1/jobs/{svc.jobs["cancelled"]["id"]}/export/csv' not in page  # no result, no export link
+    assert f'href="/v1/jobs/{svc.jobs["normal"]["id"]}/playback?compare={svc.jobs["backpack"]["id"]}&amp;plots=spine"' \
+        in page  # Figure 14, one click
+
+
+def test_playback_redirects_to_the_viser_page_with_the_job_in_the_websocket_path(svc):
+    n, b = svc.jobs["normal"]["id"], svc.jobs["backpack"]["id"]
+    r = svc.client.get(f"/v1/jobs/{n}/playback", params={"compare": b, "plots": "spine"}, follow_redirects=False)
+    assert r.status_code == 307
+    loc = r.headers["location"]
+    assert loc.startswith("http://127.0.0.1:") and f"/?websocket=ws://127.0.0.1:" in loc
+    assert loc.endswith(f"/job/{n}/compare/{b}/plots/spine")
+    assert svc.client.get(f"/v1/jobs/{'0' * 8}-0000-0000-0000-{'0' * 12}/playback").status_code == 404
+    assert svc.client.get(f"/v1/jobs/{n}/playback", params={"compare": "nope"}).status_code == 404
+    page = httpx.get(loc.split("?")[0], timeout=10)
+    assert page.status_code == 200 and "<html" in page.text.lower()  # viser's client is served there
+
+
+def test_offline_html_of_a_job_without_result_says_why(svc):
+    jid = svc.jobs["cancelled"]["id"]
+    r = svc.client.get(f"/v1/jobs/{jid}/playback.html", headers={"Accept": "text/html"})
+    assert r.status_code == 409 and "cancelled" in r.text and r.headers["content-type"].startswith("text/html")
+    assert svc.client.get(f"/v1/jobs/{jid}/playback.html").headers["content-type"].startswith("application/problem")
+
+
+# ---------------------------------------------------------------------------------------------- browser
+class Browser:
+    def __init__(self):
+        from playwright.sync_api import sync_playwright
+        self._pw = sync_playwright().start()
+        self.browser = self._pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        self.problems: list[str] = []
+
+    def page(self, tag: str, width=1500, height=900):
+        page = self.browser.new_page(viewport={"width": width, "height": height})
+        page.on("console", lambda m: m.type == "error" and self.problems.append(f"[{tag}] console: {m.text}"))
+        page.on("pageerror", lambda e: self.problems.append(f"[{tag}] page error: {e}"))
+        return page
+
+    def close(self):
+        self.browser.close()
+        self._pw.stop()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if not Path(CHROMIUM).exists():  # .ci/run installs it (apt-get install -y chromium)
+        pytest.fail(f"{CHROMIUM} is missing: apt-get install -y chromium")
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    b = Browser()
+    yield b
+    b.close()
+
+
+@pytest.fixture
+def no_console_errors(browser):
+    browser.problems.clear()
+    yield
+    assert not browser.problems, "\n".join(browser.problems)
+
+
+def screenshot(page, name: str) -> np.ndarray:
+    from PIL import Image
+    path = ARTIFACTS / f"{name}.png"
+    page.screenshot(path=str(path))
+    return np.asarray(Image.open(path).convert("RGB")).astype(int)
+
+
+def assert_not_blank(img: np.ndarray, what: str) -> None:
+    """Many colours, and the runner's red (right side) and blue (left side) segments on screen."""
+    assert len(np.unique(img.reshape(-1, 3) // 8, axis=0)) > 60, f"{what}: the screenshot is (nearly) uniform"
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    red = np.mean((r > 120) & (r - g > 50) & (r - b > 40))
+    blue = np.mean((b > 110) & (b - r > 50) & (b - g > 15))
+    assert red > 5e-4 and blue > 2e-4, f"{what}: no runner on screen (red {red:.2e}, blue {blue:.2e})"
+
+
+def field(page, label: str) -> str:
+    """The value of the GUI input labelled ``label`` (for a slider: its number box)."""
+    # viser's <label for=uuid> does not name its input's id: go up from the label to its row
+    return page.locator(f"xpath=//label[normalize-space(.)='{label}']/../../..//input").last.input_value()
+
+
+def time_value(page) -> float:
+    return float(field(page, "Time (s)"))
+
+
+def scene_nodes(page, *expand) -> set:
+    """Open viser's scene tree (configuration panel), expand ``expand``, return the node names shown."""
+    page.locator("button.mantine-ActionIcon-root").first.click()
+    page.get_by_text("Scene tree").wait_for()
+    for name in expand:
+        row, child = page.locator(f"[data-scene-node='{name}']").first, page.locator(f"[data-scene-node^='{name}/']")
+        row.wait_for(timeout=10_000)
+        for _ in range(5):  # a click toggles the row open (a re-render right after may need a second one)
+            if child.count():
+                break
+            row.click()
+            page.wait_for_timeout(600)
+        assert child.count(), f"scene tree: {name} does not open"
+    names = {e.get_attribute("data-scene-node") for e in page.locator("[data-scene-node]").all()}
+    page.locator("button.mantine-ActionIcon-root").first.click()  # back to the controls
+    return names
+
+
+def open_playback(browser, svc, tag: str, job: str, **params):
+    page = browser.page(tag)
+    url = svc.client.get(f"/v1/jobs/{job}/playback", params=params, follow_redirects=False).headers["location"]
+    page.goto(url)
+    page.get_by_text("Connected").wait_for(timeout=60_000)
+    return page
+
+
+def test_live_playback_of_an_unconverged_job_plays(svc, browser, no_console_errors):
+    job = svc.jobs["backpack"]
+    page = open_playback(browser, svc, "live", job["id"])
+    banner = page.locator(".rp-banner")
+    banner.filter(has_text="NOT CONVERGED").wait_for(timeout=30_000)
+    assert "Maximum_Iterations_Exceeded" in banner.inner_text()
+    nodes = scene_nodes(page, "/world", "/world/runner")
+    assert {"/world/ground", "/world/runner/segments", "/world/runner/backpack", "/world/runner/grf_right",
+            "/world/runner/grf_left", "/world/runner/com", "/world/runner/footprints",
+            "/world/runner/trace_com"} <= nodes, nodes
+    assert field(page, "Phase") == "support right"  # at t = 0
+    assert field(page, "Stride").startswith("stride 1/3")
+    page.wait_for_timeout(1500)
+    assert_not_blank(screenshot(page, "live-paused"), "live playback")
+    assert time_value(page) == 0.0
+    page.locator("xpath=//label[normalize-space(.)='Loop']/../../..//input").uncheck()  # no wrap-around here
+    page.get_by_role("button", name="Play").click()
+    page.wait_for_timeout(700)
+    t1 = time_value(page)
+    page.wait_for_timeout(700)
+    t2 = time_value(page)
+    page.get_by_role("button", name="Pause").click()
+    assert 0.0 < t1 < t2 < 2.0, (t1, t2)
+    assert_not_blank(screenshot(page, "live-after-play"), "live playback after playing")
+    page.wait_for_timeout(1200)  # the software-rendered page shows updates a few frames late
+    t3 = time_value(page)
+    page.wait_for_timeout(800)
+    assert time_value(page) == t3  # paused
+    dt = float(np.diff(svc.client.get(f"/v1/jobs/{job['id']}/result").json()["stride"]["time_s"][:2])[0])
+    page.get_by_role("button", name="◀ frame").click()
+    page.wait_for_timeout(1000)
+    assert time_value(page) == pytest.approx(round(t3 / dt) * dt - dt, abs=2e-3)  # one sample back
+    page.get_by_role("button", name="frame ▶").click()
+    page.wait_for_timeout(1000)
+    assert time_value(page) == pytest.approx(round(t3 / dt) * dt, abs=2e-3)
+    page.close()
+
+
+def test_second_tab_gets_its_own_scene_and_compare_opens_figure_14(svc, browser, no_console_errors):
+    n, b = svc.jobs["normal"]["id"], svc.jobs["backpack"]["id"]
+    one = open_playback(browser, svc, "tab1", n)
+    two = open_playback(browser, svc, "tab2", n, compare=b, plots="spine")
+    two.locator(".rp-banner").filter(has_text="NOT CONVERGED").wait_for(timeout=30_000)
+    one.get_by_role("button", name="Play").click()
+    two.wait_for_timeout(2000)
+    assert time_value(one) > 0.0 and time_value(two) == 0.0  # playing in one tab does not move the other
+    assert "/world/ghost/segments" in scene_nodes(two, "/world", "/world/ghost")
+    assert "/world/ghost" not in scene_nodes(one, "/world")
+    assert two.get_by_text("lumbar_extension (compare)").count() >= 1   # both jobs' curves in the plots
+    assert two.get_by_text("thoracic_rotation", exact=True).count() >= 1
+    assert_not_blank(screenshot(two, "compare-figure14"), "compare")
+    one.close()
+    # the Figure 14 button does the same from a plain page
+    three = open_playback(browser, svc, "tab3", n)
+    three.locator(".rp-banner").wait_for(timeout=30_000)
+    three.get_by_role("button", name="Figure 14: spine angles, normal vs backpack").click()
+    three.get_by_text("lumbar_extension (compare)").first.wait_for(timeout=20_000)
+    screenshot(three, "figure14-button")
+    two.close()
+    three.close()
+
+
+def test_jobs_without_a_result_say_so(svc, browser, no_console_errors):
+    page = open_playback(browser, svc, "cancelled", svc.jobs["cancelled"]["id"])
+    page.locator(".rp-banner").filter(has_text="cancelled").wait_for(timeout=30_000)
+    assert "keeps no result" in page.locator(".rp-banner").inner_text()
+    screenshot(page, "cancelled")
+    page.close()
+    page = browser.page("unknown")
+    url = svc.client.get(f"/v1/jobs/{svc.jobs['normal']['id']}/playback", follow_redirects=False).headers["location"]
+    page.goto(url.rsplit("/job/", 1)[0] + "/job/00000000-0000-0000-0000-000000000000")
+    page.locator(".rp-banner").filter(has_text="no job").wait_for(timeout=30_000)
+    page.close()
+
+
+def test_offline_html_plays_from_a_file_with_no_server(svc, browser, no_console_errors, tmp_path):
+    job = svc.jobs["backpack"]
+    r = svc.client.get(f"/v1/jobs/{job['id']}/playback.html")
+    assert r.status_code == 200 and r.headers["content-type"].startswith("text/html")
+    assert len(r.content) > 400_000 and "__VISER_EMBED_DATA__" in r.text and "NOT CONVERGED" in r.text
+    path = ARTIFACTS / "offline-backpack.html"
+    path.write_bytes(r.content)
+    page = browser.page("offline", 1200, 800)
+    page.route("http*://**", lambda route: route.abort())  # nothing from any server
+    page.goto(path.as_uri())
+    page.locator("#runpredict-offline").get_by_text("NOT CONVERGED").wait_for(timeout=30_000)
+    seen = []
+    for _ in range(8):  # the recording loops: look for a clock that moves forward
+        seen.append(float(page.locator("input").first.input_value()))
+        page.wait_for_timeout(350)
+    assert any(b > a for a, b in zip(seen, seen[1:])), seen   # it plays by itself
+    assert_not_blank(screenshot(page, "offline"), "offline page")
+    page.close()
