@@ -1,0 +1,77 @@
+"""Playback links without a browser: the websocket paths the redirect issues and what the playback
+server reads back from them (plain links; signed, expiring tickets when the service has API tokens),
+and the playback routes' auth and 503 when the playback server is off.  In-process, nothing solved."""
+from __future__ import annotations
+
+from urllib.parse import urlsplit
+
+import pytest
+from fastapi.testclient import TestClient
+
+from service.app import create_app
+from service.settings import Settings
+from web.playback.selection import Tickets, selection_path
+
+from svc_fixtures import sqlite_url  # noqa: F401 (fixture)
+
+TINY = {"preset": "paper-normal", "options": {"max_iter": 3, "hessian": "limited-memory"}}
+
+
+def ws_path(location: str) -> str:
+    ws = location.split("?websocket=", 1)[1]
+    return urlsplit(ws).path
+
+
+def test_plain_paths_round_trip():
+    t = Tickets(60)
+    sel = t.parse(selection_path("a-b", "c-d", "spine"), tokens_required=False)
+    assert (sel.job, sel.compare, sel.plots, sel.owner, sel.error) == ("a-b", "c-d", "spine", None, None)
+    assert t.parse("/", tokens_required=False).job is None
+    assert t.parse("/job/x", tokens_required=True).error  # with tokens a plain link is refused
+    assert t.parse("/nope/x", tokens_required=False).error
+
+
+def test_tickets_are_signed_and_expire():
+    now = [1000.0]
+    t = Tickets(60, now=lambda: now[0])
+    path = t.issue("owner1", "job1", "job2", None)
+    sel = t.parse(path, tokens_required=True)
+    assert (sel.job, sel.compare, sel.owner, sel.error) == ("job1", "job2", "owner1", None)
+    assert Tickets(60, now=lambda: now[0]).parse(path, True).error  # another process's key
+    forged = path.replace(path.split("/")[2].split(".")[0], path.split("/")[2].split(".")[0][:-2] + "AA")
+    assert t.parse(forged, True).error
+    now[0] += 61
+    assert "expired" in t.parse(path, True).error
+
+
+@pytest.fixture
+def token_client(sqlite_url):
+    s = Settings(database_url=sqlite_url, workers=0, api_tokens=("tok-a", "tok-b"), playback_port=0)
+    with TestClient(create_app(s)) as c:
+        yield c
+
+
+def test_with_tokens_playback_needs_one_and_issues_an_owner_ticket(token_client):
+    c = token_client
+    a, b = {"Authorization": "Bearer tok-a"}, {"Authorization": "Bearer tok-b"}
+    job = c.post("/v1/jobs", json=TINY, headers=a).json()["id"]
+    assert c.get(f"/v1/jobs/{job}/playback", follow_redirects=False).status_code == 401
+    assert c.get("/", follow_redirects=False).status_code == 401
+    assert c.get(f"/v1/jobs/{job}/playback", headers=b, follow_redirects=False).status_code == 404  # not b's job
+    r = c.get(f"/v1/jobs/{job}/playback", headers=a, follow_redirects=False)
+    assert r.status_code == 307
+    pb = c.app.state.playback
+    assert r.headers["location"].startswith(f"http://127.0.0.1:{pb.port}/?websocket=ws://127.0.0.1:{pb.port}/ticket/")
+    sel = pb.tickets.parse(ws_path(r.headers["location"]), tokens_required=True)
+    assert sel.job == job and sel.error is None and sel.owner  # the owner digest of tok-a, not the token
+    assert "tok-a" not in r.headers["location"]
+    assert job in c.get("/", headers=a).text and job not in c.get("/", headers=b).text
+
+
+def test_without_playback_server_the_redirect_is_503(sqlite_url):
+    with TestClient(create_app(Settings(database_url=sqlite_url, workers=0, playback=False))) as c:
+        job = c.post("/v1/jobs", json=TINY).json()["id"]
+        r = c.get(f"/v1/jobs/{job}/playback", follow_redirects=False)
+        assert r.status_code == 503 and r.headers["content-type"].startswith("application/problem+json")
+        assert "not running" in c.get("/").text
+        assert c.get(f"/v1/jobs/{job}/playback.html").status_code == 409  # queued: no result yet
