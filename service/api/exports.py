@@ -17,7 +17,8 @@ from .deps import get_owner, get_store
 from .jobs import _problem, load_result, result_headers
 
 router = APIRouter(prefix="/v1", tags=["exports"], dependencies=[Depends(get_owner)],
-                   responses={401: _problem, 404: _problem, 409: _problem, 422: _problem})
+                   responses={400: _problem, 401: _problem, 404: _problem, 409: _problem, 413: _problem,
+                              422: _problem})
 
 ExportFormat = Enum("ExportFormat", {name: name for name in FORMATS}, type=str)
 _DESCRIPTION = "; ".join(f"`{f.name}` ({f.media_type}): {f.description}" for f in FORMATS.values())

@@ -16,7 +16,8 @@ from ..store import Store
 from .deps import get_owner, get_store
 from .jobs import _load, _problem, load_result, result_headers
 
-router = APIRouter(tags=["playback"], dependencies=[Depends(get_owner)], responses={401: _problem})
+router = APIRouter(tags=["playback"], dependencies=[Depends(get_owner)],
+                   responses={400: _problem, 401: _problem, 413: _problem, 422: _problem})
 
 OFFLINE_CACHE_SIZE = 8
 _cache: "OrderedDict[tuple, str]" = OrderedDict()
