@@ -123,7 +123,9 @@ def build_nodal(x: ca.MX, groups: Sequence[NodeGroup],
         jac = jac + ca.mtimes(nd["A"], JP)
         grad = grad + ca.mtimes(JP.T, nd["c"])
     jac_g = ca.Function("nodal_jac_g", [x, p], [g, jac], ["x", "p"], ["g", "jac_g_x"])
-    grad_f = ca.Function("nodal_grad_f", [x, p], [f, grad], ["x", "p"], ["f", "grad_f_x"])
+    # dense: Ipopt's interface copies grad_f_x into a dense array; a sparse output (zeros of the lifted
+    # variables) would leave those entries uninitialized (non-deterministic iterates)
+    grad_f = ca.Function("nodal_grad_f", [x, p], [f, ca.densify(grad)], ["x", "p"], ["f", "grad_f_x"])
 
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
     H = ca.MX(x.numel(), x.numel())

@@ -56,6 +56,48 @@ def test_toy_nodal_nlp_matches_casadi():
     _check(nlp, d, rng.standard_normal(2 * K + 1), rng)
 
 
+def _toy():
+    K = 7
+    x = ca.MX.sym("x", 2 * K + 1)
+    u, s = ca.SX.sym("u", 2), ca.SX.sym("s")
+    t = ca.SX.sym("t")
+    fn = ca.Function("node", [u, s, t], [ca.vertcat(ca.sin(u[0] * u[1]) + s * t, ca.exp(0.3 * u[0]) * s ** 2),
+                                          (u[0] - 1) ** 2 + 10 * (u[1] - u[0] ** 2) ** 2],
+                     ["u", "s", "t"], ["y", "cost"])
+    U = ca.reshape(x[:2 * K], 2, K) * ca.DM([[1.0], [2.0]])
+    grp = NodeGroup("g", fn, [U, ca.repmat(x[2 * K], 1, K), ca.DM(np.linspace(0, 1, K)).T], 2)
+
+    def assemble(X, outs):
+        o = outs[0]
+        g = ca.vertcat(ca.vec(o["y"][:, 1:] - o["y"][:, :-1]), X[0] + X[-1])
+        return ca.sum2(o["cost"]) + 2 * X[1], g
+    return build_nodal(x, [grp], assemble)
+
+
+def test_ipopt_iterates_with_nodal_derivatives_equal_casadis_and_repeat():
+    """Through nlpsol/Ipopt, not only by direct calls: the objective's gradient has structural zeros
+    here (the shared parameter is not in the cost).  A sparse grad_f output once left those entries
+    of Ipopt's dense gradient uninitialized, so two identical solves took different paths."""
+    nlp, d = _toy()
+    assert d["grad_f"].sparsity_out(1).is_dense()
+    x0 = np.linspace(-0.5, 0.5, nlp["x"].numel())
+
+    def run(nodal):
+        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": 8}
+        if nodal:
+            opts.update({k: d[k] for k in ("grad_f", "jac_g", "hess_lag")})
+        S = ca.nlpsol("toy", "ipopt", nlp, opts)
+        S(x0=x0, lbg=0, ubg=0)
+        it = S.stats()["iterations"]
+        return np.array(it["obj"]), np.array(it["inf_du"])
+
+    ref = run(False)
+    for _ in range(3):
+        got = run(True)
+        assert np.allclose(got[0], ref[0], rtol=1e-9, atol=1e-12)
+        assert np.allclose(got[1], ref[1], rtol=1e-6, atol=1e-12)
+
+
 def test_nodal_rejects_nonlinear_assembly():
     x = ca.MX.sym("x", 3)
     u = ca.SX.sym("u")
