@@ -61,11 +61,15 @@ class SolverOptions(BaseModel):
                                         "acceleration term eps*sum((qdd/100 rad/s^2)^2) added to the "
                                         "torque cost (determines the light distal joints)")
     hessian: Literal["exact", "gauss-newton", "limited-memory"] = Field(
-        "limited-memory", description="Ipopt Hessian: L-BFGS (default: the only setting measured to "
-        "converge so far), exact (AD, node by node) or gauss-newton (the cost's least-squares curvature)")
+        "exact", description="Ipopt Hessian: exact (AD, node by node: solver.nodal), limited-memory "
+        "(L-BFGS) or gauss-newton (the cost's least-squares curvature only)")
     derivatives: Literal["casadi", "nodal"] = Field(
-        "casadi", description="first derivatives: CasADi's automatic ones of the whole NLP, or assembled "
-        "node by node (solver.nodal: the same values, 10-24x faster Jacobian; the Hessian is always nodal)")
+        "nodal", description="first derivatives: assembled node by node (solver.nodal: 10-24x faster "
+        "Jacobian) or CasADi's automatic ones of the whole NLP (the same values)")
+    objective_scale: float = Field(1000.0, gt=0, le=1e6, description="Ipopt's obj_scaling_factor: the "
+                                   "torque cost is O(1e-2) at a running optimum, so unscaled the barrier "
+                                   "term dominated it and the exact-Hessian iterates drifted away from "
+                                   "active constraints (measured)")
     jit: bool = Field(False, description="compile the per-node functions with the C compiler")
 
 

@@ -100,6 +100,7 @@ class Solution:
     build_time_s: float
     solve_time_s: float
     data: dict = field(repr=False)
+    raw: dict = field(default_factory=dict, repr=False)   # x, lam_g, lam_x, g names (not serialized)
 
     def to_dict(self) -> dict:
         return self.data
@@ -123,15 +124,13 @@ def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]
             "ipopt.linear_solver": "mumps", "iteration_callback": cb,
             # start where the guess is (it is strictly inside the bounds and satisfies the lifting)
             "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6,
-            "ipopt.mu_strategy": "adaptive",
+            "ipopt.mu_strategy": "adaptive", "ipopt.obj_scaling_factor": o.objective_scale,
             "ipopt.hessian_approximation": "limited-memory" if o.hessian == "limited-memory" else "exact"}
     # exact derivatives assembled node by node (solver.nodal); CasADi's own would be the same, slower
     if o.derivatives == "nodal":
         opts.update({"grad_f": derivatives["grad_f"], "jac_g": derivatives["jac_g"]})
-    if o.hessian == "exact":
-        opts["hess_lag"] = derivatives["hess_lag"]
-    elif o.hessian == "gauss-newton":
-        opts["hess_lag"] = derivatives["hess_gauss_newton"]
+    if o.hessian in ("exact", "gauss-newton"):
+        opts["hess_lag"] = derivatives["hess_lag" if o.hessian == "exact" else "hess_gauss_newton"]
     solver = ca.nlpsol("running", "ipopt", nlp, opts)
     cb.solver = solver
     x0 = tr.lift(tr.initial_guess() if warm_start is None else _warm_vector(tr, warm_start))
@@ -142,22 +141,27 @@ def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]
     st = solver.stats()
     x = np.array(sol["x"]).ravel()
     gv = np.array(sol["g"]).ravel()
+    finite = bool(np.all(np.isfinite(x)) and np.all(np.isfinite(gv)))
+    if not finite:  # Invalid_Number_Detected and the like: report the start point, honestly measured
+        x = np.asarray(x0, float)
+        gv = np.array(ca.Function("g", [nlp["x"]], [nlp["g"]])(x)).ravel()
     viol = max(float(np.max(np.maximum(lbg - gv, 0), initial=0)), float(np.max(np.maximum(gv - ubg, 0), initial=0)),
                float(np.max(np.maximum(lbx - x, 0), initial=0)), float(np.max(np.maximum(x - ubx, 0), initial=0)))
     worst = gnames[int(np.argmax(np.maximum(lbg - gv, 0) + np.maximum(gv - ubg, 0)))] if len(gv) else ""
     status = st.get("return_status", "unknown")
-    finite = bool(np.all(np.isfinite(x)))
     success = bool(st.get("success", False)) and finite
     nd = sum(tr.sizes())
-    data = _result(tr, (x if finite else x0)[:nd], problem)
+    data = _result(tr, x[:nd], problem)
     data["solver"] = {
         "success": success, "status": status, "iterations": int(st.get("iter_count", cb.iteration)),
         "objective": float(sol["f"]) if finite else None, "max_constraint_violation": viol,
         "worst_constraint": worst, "build_time_s": build_time, "solve_time_s": solve_time,
         "n_variables": int(len(x)), "n_constraints": int(len(gv)), "versions": _versions(),
     }
+    raw = {"x": x, "lam_g": np.array(sol["lam_g"]).ravel(), "lam_x": np.array(sol["lam_x"]).ravel(),
+           "g": gv, "g_names": gnames}
     return Solution(problem, success, status, data["solver"]["iterations"], data["solver"]["objective"] or math.nan,
-                    viol, build_time, solve_time, data)
+                    viol, build_time, solve_time, data, raw)
 
 
 def _warm_vector(tr: Transcription, previous: dict) -> np.ndarray:
