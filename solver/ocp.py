@@ -427,15 +427,17 @@ class Transcription:
                 np.concatenate(ubg), names, dopts)
 
     def flight_dynamics_nodes(self):
-        """Flight nodes where the rotational equations of motion are imposed: take-off, landing and
-        evenly spread between, ``n_ctrl_flight - 2`` in all.  Imposing them at every flight sample
-        over-samples the flight splines: the constraint Jacobian becomes numerically rank deficient
-        (smallest singular value ~3e-8 of the row-normalized equality Jacobian at the initial guess
-        with 14 nodes, ~2e-4 with 6) and Ipopt's multipliers blow up.  The fine-grid audit in the
-        result (``checks``) reports the residual between nodes."""
-        Kf = len(self.grid.t_fl)
-        m = min(Kf, max(2, self.nf - 2))
-        return sorted(set(np.round(np.linspace(0, Kf - 1, m)).astype(int).tolist()))
+        """Flight nodes where the rotational equations of motion (zero net moment about the COM) are
+        imposed: every flight sample, so that the result obeys the equations of motion at every sample
+        it reports (translation is ballistic by construction).
+
+        Measured on paper-normal (14 flight samples, exact Hessian): with 8 flight control points this
+        converges in 96 iterations and the fine-grid audit (10x the samples) finds at most 7e-4 BW m
+        between the samples; imposing them at 6 nodes only left 0.04-0.06 BW m between nodes; with 16
+        control points the spline satisfied the samples and oscillated between them (9 BW m).  (An
+        earlier note here blamed rank deficiency for not imposing them everywhere; that was measured
+        with a nodal gradient whose structural zeros Ipopt read uninitialized.)"""
+        return list(range(len(self.grid.t_fl)))
 
     def _elbows(self, q):
         """Fore-aft position of each elbow relative to the pelvis origin, in the pelvis frame (m)."""

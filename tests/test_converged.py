@@ -66,3 +66,20 @@ def test_support_samples_obey_the_urdf_equations_of_motion(normal):
             assert np.allclose(gen[6:], tau[k], atol=1e-7 * W)
             checked += 1
     assert checked >= 20
+
+
+@pytest.mark.slow
+def test_flight_samples_obey_the_urdf_equations_of_motion(normal):
+    """In flight nothing but gravity acts: Pinocchio's generalized forces of the 6 global DOFs vanish at
+    every flight sample (translation holds by construction, the rotational equations are imposed at
+    every flight sample)."""
+    d = normal[1]
+    W = 9.81 * d["model"]["total_mass_kg"]
+    tr = d["trajectory"]
+    flight = ~np.array(tr["contact"]["right"]) & ~np.array(tr["contact"]["left"])
+    checked = 0
+    for k, loaded, gen in result_generalized_forces(d):
+        if flight[k]:
+            assert np.abs(gen[:6]).max() < 1e-6 * W, (k, gen[:6] / W)
+            checked += 1
+    assert checked >= 10
