@@ -15,7 +15,7 @@ from typing import Callable, Optional
 import casadi as ca
 import numpy as np
 
-from . import bspline
+from . import bspline, guess
 from .dynamics import center_of_mass
 from .ocp import Transcription
 from .problem import RunningProblem
@@ -110,13 +110,27 @@ def _lists(a):
 
 
 def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]] = None,
-          warm_start: Optional[dict] = None) -> Solution:
-    """Solve one running step; never raises for a solver failure (the result carries the status)."""
+          warm_start: Optional[dict] = None, *, should_stop: Optional[Callable[[], bool]] = None) -> Solution:
+    """Solve one running step; never raises for a solver failure (the result carries the status).
+
+    ``progress`` is called at every Ipopt iteration; a truthy return stops Ipopt (``User_Requested_Stop``).
+    ``should_stop`` (no arguments) is asked before each stage of the NLP build (transcription, derivative
+    construction, ``nlpsol``, initial guess), during the initial guess's least-squares fit, and at every Ipopt
+    iteration; once it returns True the solve ends as if ``progress`` had stopped Ipopt: status
+    ``User_Requested_Stop``, success False.  A stop before Ipopt started has no iterate: its result JSON
+    holds only ``request`` and ``solver`` (see :func:`_stopped_before_ipopt`).
+    """
     t0 = time.perf_counter()
+    if should_stop is not None and should_stop():
+        return _stopped_before_ipopt(problem, t0)
     tr = Transcription(problem)
+    if should_stop is not None and should_stop():
+        return _stopped_before_ipopt(problem, t0)
     nlp, lbx, ubx, lbg, ubg, gnames, derivatives = tr.build()
+    if should_stop is not None and should_stop():
+        return _stopped_before_ipopt(problem, t0)
     o = problem.options
-    cb = _IterationCallback(nlp["x"].numel(), nlp["g"].numel(), progress)
+    cb = _IterationCallback(nlp["x"].numel(), nlp["g"].numel(), _stop_either(progress, should_stop))
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
             "ipopt.max_iter": o.max_iter, "ipopt.max_wall_time": o.max_wall_time_s,
             "ipopt.tol": o.tol, "ipopt.constr_viol_tol": o.constr_viol_tol,
@@ -134,7 +148,15 @@ def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]
         opts["hess_lag"] = derivatives["hess_gauss_newton"]
     solver = ca.nlpsol("running", "ipopt", nlp, opts)
     cb.solver = solver
-    x0 = tr.lift(tr.initial_guess() if warm_start is None else _warm_vector(tr, warm_start))
+    if should_stop is not None and should_stop():
+        return _stopped_before_ipopt(problem, t0)
+    try:
+        with guess.stop_when(should_stop):
+            x0 = tr.lift(tr.initial_guess() if warm_start is None else _warm_vector(tr, warm_start))
+    except guess.Stopped:
+        return _stopped_before_ipopt(problem, t0)
+    if should_stop is not None and should_stop():
+        return _stopped_before_ipopt(problem, t0)
     build_time = time.perf_counter() - t0
     t1 = time.perf_counter()
     sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
@@ -158,6 +180,23 @@ def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]
     }
     return Solution(problem, success, status, data["solver"]["iterations"], data["solver"]["objective"] or math.nan,
                     viol, build_time, solve_time, data)
+
+
+def _stop_either(progress, should_stop):
+    if should_stop is None:
+        return progress
+    return lambda p: bool(progress(p) if progress else False) or bool(should_stop())
+
+
+def _stopped_before_ipopt(problem: RunningProblem, t0: float) -> Solution:
+    """The result of a solve stopped (``should_stop``) before Ipopt started: no iterate, no trajectory."""
+    build_time = time.perf_counter() - t0
+    status = "User_Requested_Stop"
+    data = {"request": problem.model_dump(mode="json"),
+            "solver": {"success": False, "status": status, "iterations": 0, "objective": None,
+                       "max_constraint_violation": None, "worst_constraint": "", "build_time_s": build_time,
+                       "solve_time_s": 0.0, "n_variables": None, "n_constraints": None, "versions": _versions()}}
+    return Solution(problem, False, status, 0, math.nan, math.nan, build_time, 0.0, data)
 
 
 def _warm_vector(tr: Transcription, previous: dict) -> np.ndarray:
