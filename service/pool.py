@@ -9,8 +9,8 @@ under the attempt's token -- the worker itself only reads the database -- and wa
   if not (it crashed: SIGKILL, segfault, abort) the attempt is ``lost`` at once -- the job goes back
   to the queue, or fails with ``worker_lost`` after ``max_attempts``;
 * it outlives ``max_wall_time_s + wall_time_grace_s``: SIGKILL, the job fails with ``wall_time``;
-* a cancel is pending for longer than ``CANCEL_KILL_AFTER_S`` (the worker's own stop did not land, e.g.
-  a long C++ call in the NLP build holds the GIL): SIGKILL, the job is ``cancelled`` here;
+* a cancel is pending for longer than ``cancel_grace_s + CANCEL_KILL_MARGIN_S`` (the worker's own stop
+  did not land, e.g. a long C++ call in the NLP build holds the GIL): SIGKILL, the job is ``cancelled`` here;
 * on shutdown no new claims are made; running attempts get ``shutdown_grace_s`` to finish, then
   SIGTERM (they stop Ipopt and hand the job back), then SIGKILL and the hand-back is done here.
 
@@ -44,7 +44,7 @@ from .store import Claim, Store
 log = logging.getLogger("runpredict.pool")
 
 TICK_S = 0.25             # supervisor loop period (cancel enforcement, exits, renewals)
-CANCEL_KILL_AFTER_S = 1.25  # a pending cancel the worker has not honoured by then is enforced by SIGKILL
+CANCEL_KILL_MARGIN_S = 0.5  # a cancel pending cancel_grace_s + this is enforced by SIGKILL (1.25 s by default)
 
 
 def _process_state(pid: int) -> str:
@@ -88,6 +88,7 @@ class WorkerPool:
         self.thread: Optional[threading.Thread] = None
         self.lock = threading.Lock()
         self.last_error: Optional[str] = None
+        self.cancel_kill_after_s = settings.cancel_grace_s + CANCEL_KILL_MARGIN_S
 
     # ------------------------------------------------------------ lifecycle
     def start(self) -> None:
@@ -159,7 +160,7 @@ class WorkerPool:
         wall_now = time.time()
         with self.lock:
             for s in live:
-                if s.claim.job_id in pending and wall_now - pending[s.claim.job_id] > CANCEL_KILL_AFTER_S:
+                if s.claim.job_id in pending and wall_now - pending[s.claim.job_id] > self.cancel_kill_after_s:
                     log.warning("job %s: cancel not honoured in time, killing worker %d", s.claim.job_id, s.proc.pid)
                     s.killed_for = "cancel"
                     _signal(s.proc, signal.SIGKILL)
@@ -187,7 +188,7 @@ class WorkerPool:
         spec = {"db_url": self.db_url, "job_id": c.job_id, "token": c.token, "attempt": c.attempt,
                 "request_json": c.request_json, "lease_s": self.settings.lease_s,
                 "heartbeat_s": self.settings.heartbeat_period_s, "memory_mb": self.settings.job_memory_mb,
-                "progress_interval_s": 0.25, "parent_pid": os.getpid(), "report_fd": w_fd}
+                "progress_interval_s": 0.25, "stop_grace_s": self.settings.cancel_grace_s, "parent_pid": os.getpid(), "report_fd": w_fd}
         try:
             proc = subprocess.Popen([sys.executable, "-m", "service.worker"], stdin=subprocess.PIPE,
                                     cwd=os.getcwd(), env=_worker_env(), pass_fds=(w_fd,))
@@ -265,4 +266,7 @@ def _worker_env() -> dict:
     # the worker must import the same code as the service, wherever it was started from
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env["PYTHONPATH"] = here + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    # one process per core already: a multi-threaded OpenBLAS in each of them oversubscribes the cores
+    # (measured on 2 busy cores: the initial guess's least-squares fit took 11.5 s instead of 1.2 s)
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")
     return env

@@ -39,6 +39,10 @@ class Settings(BaseSettings):
     wall_time_grace_s: float = Field(120.0, ge=0, le=3600, description="hard kill at max_wall_time_s + this "
                                      "(the NLP build and result assembly are outside Ipopt's own clock)")
     job_memory_mb: int = Field(8192, ge=0, description="address-space cap per worker process (0: none)")
+    cancel_grace_s: float = Field(0.75, ge=0, le=3600, description="after a cancel (or a stop at shutdown) is "
+                                  "noticed, the solver has this long to stop at its next check (an Ipopt iteration, "
+                                  "a stage of the NLP build) before the worker ends the attempt itself; a cancel still "
+                                  "pending this + 0.5 s later is enforced by SIGKILL (the API promises 2 s)")
     shutdown_grace_s: float = Field(10.0, ge=0, le=3600, description="on SIGTERM, running jobs get this long to "
                                     "finish before they are stopped and go back to the queue")
     # API

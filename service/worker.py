@@ -12,12 +12,15 @@ transaction would stall every other writer.  Any object with the reporter method
 Three threads of control:
 
 * the main thread builds and solves (:func:`solver.solve.solve`); its iteration callback writes
-  progress (throttled, fenced) and returns True to stop Ipopt when a stop was asked for;
+  progress (throttled, fenced) and returns True to stop Ipopt when a stop was asked for; before Ipopt
+  starts, solve() asks :meth:`Attempt.should_stop` between the stages of the NLP build and during the
+  initial guess's fit, and a stop found there is settled at once (``cancelled`` / handed back);
 * the watchdog thread, independent of the solver, sends a lease renewal every ``heartbeat_s`` (the
   supervisor also renews it from its own process, see :mod:`service.pool`), polls the
   job for a cancel or a lost lease every 0.25 s, notices when its parent service died, and is the
-  backstop when the solver does not reach its next callback in time (the NLP build, a slow
-  iteration): it then writes ``cancelled`` (or hands the job back) itself and ends the process;
+  backstop when the solver does not reach its next check within ``stop_grace_s`` (the service's
+  ``cancel_grace_s``; a long build stage, a slow iteration): it then writes ``cancelled`` (or hands
+  the job back) itself and ends the process;
 * SIGTERM (graceful shutdown of the service) asks for a stop; the attempt hands the job back.
 
 Limits: the address space is capped with ``RLIMIT_AS`` before anything is built; a failure at the cap
@@ -105,6 +108,8 @@ class Attempt:
         self.lock = threading.Lock()
         self.last_progress = 0.0
         self.unsent = None  # the latest progress, while throttling holds it back
+        self.settled = False  # the stop was settled from should_stop(), before solve() returned
+        self.stop_grace_s = float(spec.get("stop_grace_s", STOP_GRACE_S))
 
     def request_stop(self, reason: str) -> None:
         with self.lock:
@@ -131,13 +136,15 @@ class Attempt:
                 self.request_stop("lost")
             elif cancel:
                 self.request_stop("cancel")
-            if self.stop_at is not None and time.monotonic() - self.stop_at > STOP_GRACE_S and not self.done.is_set():
+            if self.stop_at is not None and time.monotonic() - self.stop_at > self.stop_grace_s and not self.done.is_set():
                 self._backstop()
 
     def _backstop(self) -> None:
         """The solver did not stop in time: settle the job from here and end the process."""
         try:
-            if self.reason == "cancel":
+            if self.settled:
+                pass
+            elif self.reason == "cancel":
                 self.out.finish(self.job_id, self.token, status=CANCELLED)
             elif self.reason == "shutdown":
                 self.out.release(self.job_id, self.token)
@@ -153,6 +160,23 @@ class Attempt:
             self.last_progress = now
             self._send_progress()
         return self.stop.is_set()
+
+    def should_stop(self) -> bool:
+        """``solve(should_stop=...)``: asked between the NLP build stages and during the initial guess.
+
+        Once it says True, solve() is bound to return ``User_Requested_Stop``; a cancel is therefore
+        settled here at once (``cancelled``, no result), a shutdown hands the job back -- before solve()
+        returns, which takes another ~1 s of freeing the NLP's expression graphs."""
+        if not self.stop.is_set():
+            return False
+        with self.lock:
+            first, self.settled = not self.settled, True
+        if first:
+            if self.reason == "cancel":
+                self.out.finish(self.job_id, self.token, status=CANCELLED, solver_status="User_Requested_Stop")
+            elif self.reason == "shutdown":
+                self.out.release(self.job_id, self.token)
+        return True
 
     def _send_progress(self) -> None:
         d, self.unsent = self.unsent, None
@@ -174,13 +198,13 @@ class Attempt:
             from solver.solve import solve
             problem = RunningProblem.model_validate_json(s["request_json"])
             t0 = time.monotonic()
-            sol = solve(problem, progress=self.on_progress)
+            sol = solve(problem, progress=self.on_progress, should_stop=self.should_stop)
             solve_s = time.monotonic() - t0
             self._send_progress()  # the last iteration, if throttling held it back
             result = sol.to_dict()
         except BaseException as e:  # MemoryError, or CasADi's RuntimeError from a failed allocation
             self.done.set()
-            if self.reason == "lost":
+            if self.reason == "lost" or self.settled:
                 return
             at_cap = memory_mb and _vm_peak_mb() >= memory_mb - MEMORY_MARGIN_MB
             if isinstance(e, MemoryError) or at_cap:
@@ -191,7 +215,7 @@ class Attempt:
             self.out.finish(self.job_id, self.token, status=FAILED, error=err)
             return
         self.done.set()
-        if self.reason == "lost":
+        if self.reason == "lost" or self.settled:
             return
         if self.reason == "shutdown":
             self.out.release(self.job_id, self.token)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import datetime as dt
 import json
+import time
 
 import pytest
 from sqlalchemy import func, select
@@ -104,6 +105,28 @@ def test_cancel_running_within_two_seconds(svc):
     assert not svc.job(solving["id"])["result_available"]  # a cancelled job keeps no result
     assert svc.client.get(f"/v1/jobs/{solving['id']}/result").status_code == 409
     assert svc.client.post(f"/v1/jobs/{solving['id']}:cancel").status_code == 200  # already cancelled: no-op
+
+
+def test_cancel_during_the_nlp_build_is_honoured_by_the_solver(service_factory):
+    """With the worker's backstops out of the way (``cancel_grace_s`` = 60 s), a cancel that arrives while
+    the worker is building the NLP is honoured by the solver's own check at the next build stage
+    (``solve(should_stop=...)``): the job ends ``cancelled`` with ``User_Requested_Stop``, before Ipopt
+    ever started, within the longest build stage of this problem plus polling (the derivative construction,
+    ~2.5 s on an idle core), and no process was killed."""
+    s = service_factory(cancel_grace_s=60).start()
+    for delay in (0.0, 1.0, 3.0):  # into the imports / the transcription, the derivatives, nlpsol or the guess
+        job = s.submit(tiny(2000))
+        s.wait(job["id"], lambda j: j["status"] == "running" and "/" not in (j["worker"] or "/"),
+               what="the worker process")
+        time.sleep(delay)
+        assert s.job(job["id"])["progress"] is None  # still building: Ipopt has not started
+        assert s.client.post(f"/v1/jobs/{job['id']}:cancel").status_code == 202
+        end = s.wait_terminal(job["id"], timeout=60)
+        assert end["status"] == "cancelled" and end["solver_status"] == "User_Requested_Stop", end
+        assert end["progress"] is None and end["error"] is None and not end["result_available"]
+        assert ts(end["finished_at"]) - ts(end["cancel_requested_at"]) < 6.0, (delay, end)
+        assert results_of(s.db_url, job["id"]) == 0
+    assert "killing worker" not in s.log_text()  # neither the cancel backstop nor the wall-time kill acted
 
 
 def test_ipopt_wall_time_is_a_wall_time_failure(svc):
