@@ -35,9 +35,11 @@ import subprocess
 import sys
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Optional
 
+from .outcome import memory_error, out_of_memory_text
 from .settings import Settings
 from .store import Claim, Store
 
@@ -64,10 +66,12 @@ class Slot:
     reader: Optional[threading.Thread] = None
     started: float = field(default_factory=time.monotonic)
     killed_for: Optional[str] = None
+    err_reader: Optional[threading.Thread] = None
+    stderr_tail: deque = field(default_factory=lambda: deque(maxlen=20))
 
     def exited(self) -> bool:
-        """The process has ended and every report it sent has been applied."""
-        return self.proc.poll() is not None and (self.reader is None or not self.reader.is_alive())
+        """The process has ended, every report it sent has been applied and its stderr read to the end."""
+        return self.proc.poll() is not None and all(t is None or not t.is_alive() for t in (self.reader, self.err_reader))
 
 
 def _describe(rc: int) -> str:
@@ -191,7 +195,7 @@ class WorkerPool:
                 "progress_interval_s": 0.25, "stop_grace_s": self.settings.cancel_grace_s, "parent_pid": os.getpid(), "report_fd": w_fd}
         try:
             proc = subprocess.Popen([sys.executable, "-m", "service.worker"], stdin=subprocess.PIPE,
-                                    cwd=os.getcwd(), env=_worker_env(), pass_fds=(w_fd,))
+                                    stderr=subprocess.PIPE, cwd=os.getcwd(), env=_worker_env(), pass_fds=(w_fd,))
             os.close(w_fd)
             proc.stdin.write(json.dumps(spec).encode())
             proc.stdin.close()
@@ -203,6 +207,9 @@ class WorkerPool:
         slot.reader = threading.Thread(target=self._apply_reports, args=(slot, r_fd), daemon=True,
                                        name=f"reports-{proc.pid}")
         slot.reader.start()
+        slot.err_reader = threading.Thread(target=_forward_stderr, args=(proc.stderr, slot.stderr_tail), daemon=True,
+                                           name=f"stderr-{proc.pid}")
+        slot.err_reader.start()
         with self.lock:
             self.slots.append(slot)
         log.info("job %s attempt %d: worker %d", c.job_id, c.attempt, proc.pid)
@@ -247,6 +254,12 @@ class WorkerPool:
                                                  f"+ {self.settings.wall_time_grace_s:g} s grace)"})
         elif s.killed_for == "shutdown":
             self.store.release(c.job_id, c.token, reason="shutdown")
+        elif rc != 0 and out_of_memory_text("".join(s.stderr_tail)):
+            # died of an allocation it could not catch (e.g. glibc aborts when a library's thread-local
+            # storage cannot be allocated at the cap): a limit, not a lost worker -- not retried
+            log.warning("job %s: worker %d %s out of memory", c.job_id, s.proc.pid, _describe(rc))
+            self.store.finish(c.job_id, c.token, status="failed", error=memory_error(
+                self.settings.job_memory_mb, what=f"the worker process {_describe(rc)} at an allocation"))
         else:
             # a worker that settled its job already makes these writes no-ops (fenced by the token)
             st = self.store.lost(c.job_id, c.token, detail=f"worker process {s.proc.pid} {_describe(rc)}")
@@ -259,6 +272,19 @@ def _signal(proc: subprocess.Popen, sig: int) -> None:
         proc.send_signal(sig)
     except ProcessLookupError:
         pass
+
+
+def _forward_stderr(pipe, tail: deque) -> None:
+    """Copy a worker's stderr to the service's, keeping its last lines (they tell how it died)."""
+    with pipe:
+        for raw in pipe:
+            line = raw.decode(errors="replace")
+            tail.append(line)
+            try:
+                sys.stderr.write(line)
+                sys.stderr.flush()
+            except (OSError, ValueError):  # the service's stderr is gone: keep draining the pipe
+                pass
 
 
 def _worker_env() -> dict:

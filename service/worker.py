@@ -23,8 +23,10 @@ Three threads of control:
   the job back) itself and ends the process;
 * SIGTERM (graceful shutdown of the service) asks for a stop; the attempt hands the job back.
 
-Limits: the address space is capped with ``RLIMIT_AS`` before anything is built; a failure at the cap
-is reported as ``memory_limit`` (the peak address space, ``VmPeak``, tells).  The wall-time backstop
+Limits: the address space is capped with ``RLIMIT_AS`` before anything is built; an allocation that
+fails at the cap (``MemoryError``, CasADi's ``std::bad_alloc``, a library that cannot be mapped:
+:func:`service.outcome.out_of_memory`) or Ipopt's ``Insufficient_Memory`` ends the job ``failed`` with
+reason ``memory_limit``, naming the cap and its value.  The wall-time backstop
 (SIGKILL) lives in the parent (:mod:`service.pool`).
 """
 from __future__ import annotations
@@ -41,23 +43,26 @@ import time
 
 from .db import make_engine
 from .models import CANCELLED, FAILED
-from .outcome import classify, memory_error
+from .outcome import classify, memory_error, out_of_memory
 from .store import Store
 
 POLL_S = 0.25          # cancel / fence polling period
 STOP_GRACE_S = 0.75    # after a stop request, the solver has this long to reach its callback
-MEMORY_MARGIN_MB = 64  # VmPeak this close to the cap counts as "at the cap"
 
 
-def _vm_peak_mb() -> float:
-    try:
-        with open("/proc/self/status") as f:
-            for line in f:
-                if line.startswith("VmPeak:"):
-                    return int(line.split()[1]) / 1024
-    except OSError:  # pragma: no cover - not Linux
-        pass
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+def _allocation(e: BaseException) -> str:
+    """What failed to allocate, without the exception's text (CasADi's names source paths)."""
+    chain, seen = [], set()
+    while e is not None and id(e) not in seen:
+        seen.add(id(e))
+        chain.append(e)
+        e = e.__cause__ or e.__context__
+    text = " ".join(str(x).lower() for x in chain)
+    if "bad_alloc" in text:
+        return "std::bad_alloc in CasADi, building or evaluating the NLP"
+    if "failed to map segment" in text:
+        return "a shared library could not be mapped"
+    return f"{type(chain[0]).__name__} in the solving process"
 
 
 def _finite(x):
@@ -193,6 +198,7 @@ class Attempt:
         threading.Thread(target=self.watchdog, name="watchdog", daemon=True).start()
         self.out.heartbeat(self.job_id, self.token, s["lease_s"], worker=f"{socket.gethostname()}:{os.getpid()}")
         memory_mb = s.get("memory_mb") or 0
+        failure = None
         try:
             from solver.problem import RunningProblem
             from solver.solve import solve
@@ -206,13 +212,13 @@ class Attempt:
             self.done.set()
             if self.reason == "lost" or self.settled:
                 return
-            at_cap = memory_mb and _vm_peak_mb() >= memory_mb - MEMORY_MARGIN_MB
-            if isinstance(e, MemoryError) or at_cap:
-                err = memory_error(memory_mb)
+            if out_of_memory(e):
+                failure = memory_error(memory_mb, what=_allocation(e))
             else:
-                err = {"reason": "internal", "detail": f"{type(e).__name__} in the solver worker"}
+                failure = {"reason": "internal", "detail": f"{type(e).__name__} in the solver worker"}
                 print(f"runpredict worker {os.getpid()}: {e!r}", file=sys.stderr)
-            self.out.finish(self.job_id, self.token, status=FAILED, error=err)
+        if failure is not None:  # reported here, after the except block: the failed build is freed by now
+            self.out.finish(self.job_id, self.token, status=FAILED, error=failure)
             return
         self.done.set()
         if self.reason == "lost" or self.settled:
@@ -220,19 +226,27 @@ class Attempt:
         if self.reason == "shutdown":
             self.out.release(self.job_id, self.token)
             return
-        at_cap = bool(memory_mb) and _vm_peak_mb() >= memory_mb - MEMORY_MARGIN_MB
-        status, error = classify(result["solver"], cancelled=self.reason == "cancel", memory_hit=at_cap,
+        status, error = classify(result["solver"], cancelled=self.reason == "cancel", memory_limit_mb=memory_mb,
                                  max_wall_time_s=problem.options.max_wall_time_s)
         if status == CANCELLED:  # the client no longer wants it; the watchdog may have settled it already
             result = None
-        self.out.finish(self.job_id, self.token, status=status, solver_status=sol.status,
-                          error=error, result=result, request_hash=s.get("request_hash"), solve_seconds=solve_s)
+        try:
+            self.out.finish(self.job_id, self.token, status=status, solver_status=sol.status,
+                            error=error, result=result, request_hash=s.get("request_hash"), solve_seconds=solve_s)
+        except MemoryError:  # encoding the result JSON needed more than the cap left
+            result = None
+            self.out.finish(self.job_id, self.token, status=FAILED, solver_status=sol.status, solve_seconds=solve_s,
+                            error=memory_error(memory_mb, sol.status, "encoding the result"))
 
 
 def main() -> int:
     spec = json.loads(sys.stdin.read())
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the service decides
     if spec.get("memory_mb"):
+        # what every solve loads, loaded before the cap: at the cap, glibc aborts the process (exit 127)
+        # when it cannot allocate a library's thread-local storage, instead of failing an allocation
+        import casadi
+        casadi.load_nlpsol("ipopt")
         limit = int(spec["memory_mb"]) * 2**20
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
     engine = make_engine(spec["db_url"])

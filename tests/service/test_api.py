@@ -3,6 +3,7 @@ here): bad input never enqueues, problem+json everywhere, idempotency, ETag, pag
 queued job, bearer tokens."""
 from __future__ import annotations
 
+import errno
 import json
 import math
 
@@ -10,7 +11,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from service.app import create_app
-from service.outcome import classify
+from service.outcome import classify, out_of_memory
 from service.settings import Settings
 
 TINY = {"preset": "paper-normal", "options": {"max_iter": 3, "hessian": "limited-memory"}}
@@ -209,7 +210,7 @@ def test_settings_from_environment(monkeypatch, tmp_path):
     ({"success": False, "status": "Maximum_Iterations_Exceeded"}, {}, "failed", "solver"),
     ({"success": False, "status": "Infeasible_Problem_Detected"}, {}, "failed", "solver"),
     ({"success": False, "status": "Maximum_WallTime_Exceeded"}, {"max_wall_time_s": 5}, "failed", "wall_time"),
-    ({"success": False, "status": "Restoration_Failed"}, {"memory_hit": True}, "failed", "memory_limit"),
+    ({"success": False, "status": "Insufficient_Memory"}, {"memory_limit_mb": 512}, "failed", "memory_limit"),
     ({"success": False, "status": "User_Requested_Stop"}, {"cancelled": True}, "cancelled", None),
 ])
 def test_outcome_mapping(solver, kw, status, reason):
@@ -218,3 +219,32 @@ def test_outcome_mapping(solver, kw, status, reason):
     assert got == status and (err or {}).get("reason") == reason
     if err:
         assert err["solver_status"] == solver["status"] and err["detail"]
+    if reason == "memory_limit":
+        assert err["limit_mb"] == 512 and "RUNPREDICT_JOB_MEMORY_MB = 512 MB" in err["detail"]
+
+
+def _chained(outer, inner):
+    try:
+        try:
+            raise inner
+        except BaseException:
+            raise outer
+    except BaseException as e:
+        return e
+
+
+@pytest.mark.parametrize("exc, oom", [
+    (MemoryError(), True),
+    # CasADi's own text when the address-space cap is hit in the NLP build (seen with a 300 MB cap)
+    (RuntimeError("Error in Function::Function for 'jac_helper' [SXFunction] at .../casadi/core/function.cpp:245:\n"
+                  ".../casadi/core/function_internal.cpp:156: Error calling SXFunction::init for 'jac_helper':\n"
+                  "std::bad_alloc"), True),
+    (ImportError("libcasadi.so.3.7: failed to map segment from shared object"), True),  # seen with 200 MB
+    (OSError(errno.ENOMEM, "Cannot allocate memory"), True),
+    (_chained(ValueError("while building"), MemoryError()), True),
+    (RuntimeError(".../casadi/core/function.cpp: Invalid option 'foo'"), False),
+    (ValueError("bad allocation table"), False),
+    (OSError(errno.ENOENT, "No such file"), False),
+])
+def test_out_of_memory_is_told_by_the_exception(exc, oom):
+    assert out_of_memory(exc) is oom

@@ -145,13 +145,22 @@ def test_hard_wall_time_kill(service_factory):
     assert "hard kill" in end["error"]["detail"] and end["attempts"] == 1 and not end["result_available"]
 
 
-def test_memory_cap(service_factory):
-    """A 600 MB address-space cap: this problem needs ~0.9 GB, the job fails with ``memory_limit``."""
-    s = service_factory(job_memory_mb=600).start()
+@pytest.mark.parametrize("cap_mb", [150, 600])
+def test_memory_cap(service_factory, cap_mb):
+    """An address-space cap below what the problem needs (~0.9 GB).  At 600 MB CasADi's derivative
+    construction fails with ``std::bad_alloc`` (caught in the worker); at 150 MB the worker process dies of
+    an allocation it cannot catch (OpenBLAS gives up and exits; the supervisor reads it on the worker's
+    stderr).  Either way the job fails at once with reason ``memory_limit`` naming the cap and its value,
+    and is not retried."""
+    s = service_factory(job_memory_mb=cap_mb).start()
     job = s.submit(tiny(3))
     end = s.wait_terminal(job["id"])
     assert end["status"] == "failed" and end["error"]["reason"] == "memory_limit", end
-    assert end["attempts"] == 1  # a limit is not retried
+    assert end["error"]["limit_mb"] == cap_mb
+    assert f"RUNPREDICT_JOB_MEMORY_MB = {cap_mb} MB" in end["error"]["detail"]
+    assert "/" not in end["error"]["detail"].replace("std::bad_alloc", "")  # no source paths leak
+    assert end["attempts"] == 1 and not end["result_available"]  # a limit is not retried
+    assert results_of(s.db_url, job["id"]) == 0
 
 
 def test_a_converging_job_succeeds_and_is_reused(svc):
