@@ -1,6 +1,7 @@
 """Fault tests with real processes: a worker SIGKILLed mid-solve, a worker that dies every time, a
 worker stopped past its lease (SIGSTOP) and woken (SIGCONT), the whole service SIGKILLed and restarted,
-and SIGTERM.  Each asserts 0 lost and 0 duplicated results.  At most 2 solver processes at a time."""
+and SIGTERM.  Each asserts 0 lost and 0 duplicated results; all but the kill-every-attempt test run on
+SQLite and on PostgreSQL.  At most 2 solver processes at a time."""
 from __future__ import annotations
 
 import os
@@ -32,11 +33,15 @@ def db_facts(db_url: str, job_id: str) -> dict:
     return {"results": results, "terminal_events": terminal, "running_jobs": running}
 
 
+def _url(request, db: str):
+    """A private PostgreSQL schema, or None: the factory's SQLite file."""
+    return request.getfixturevalue("pg_url") if db == "postgresql" else None
+
+
 @pytest.mark.parametrize("db", ["sqlite", "postgresql"])
 def test_sigkill_worker_mid_solve_requeues_and_finishes_once(service_factory, request, db):
-    url = request.getfixturevalue("pg_url") if db == "postgresql" else None
-    s = service_factory(url).start()
-    job = s.submit(tiny(60))
+    s = service_factory(_url(request, db)).start()
+    job = s.submit(tiny(30))
     first = s.wait_solving(job["id"], iteration=1)
     pid = worker_pid(first)
     os.kill(pid, signal.SIGKILL)
@@ -73,9 +78,10 @@ def test_a_job_that_kills_its_worker_every_time_fails_after_three_attempts(servi
     assert db_facts(s.db_url, job["id"]) == {"results": 0, "terminal_events": 1, "running_jobs": 0}
 
 
-def test_worker_stopped_past_its_lease_cannot_overwrite(service_factory):
-    s = service_factory(workers=2, lease_s=3, heartbeat_s=0.5).start()
-    job = s.submit(tiny(60))
+@pytest.mark.parametrize("db", ["sqlite", "postgresql"])
+def test_worker_stopped_past_its_lease_cannot_overwrite(service_factory, request, db):
+    s = service_factory(_url(request, db), workers=2, lease_s=3, heartbeat_s=0.5).start()
+    job = s.submit(tiny(30))
     first = s.wait_solving(job["id"], iteration=1)
     stale = worker_pid(first)
     os.kill(stale, signal.SIGSTOP)
@@ -97,9 +103,10 @@ def test_worker_stopped_past_its_lease_cannot_overwrite(service_factory):
     assert "lease expired" in states[2]["requeued"]
 
 
-def test_service_sigkilled_and_restarted_resumes_every_unfinished_job(service_factory):
-    s = service_factory(lease_s=3, heartbeat_s=0.5).start()
-    a = s.submit(tiny(60))  # long enough (~0.1 s per iteration) to be caught mid-solve
+@pytest.mark.parametrize("db", ["sqlite", "postgresql"])
+def test_service_sigkilled_and_restarted_resumes_every_unfinished_job(service_factory, request, db):
+    s = service_factory(_url(request, db), lease_s=3, heartbeat_s=0.5).start()
+    a = s.submit(tiny(30))  # long enough (~0.1 s per iteration, >= 3 s after the first) to be caught mid-solve
     b = s.submit(tiny(3))  # still queued behind a (one worker)
     s.wait_solving(a["id"], iteration=1)
     s.stop(signal.SIGKILL)  # the service and (within 0.25 s, on their own) its workers are gone
@@ -111,8 +118,9 @@ def test_service_sigkilled_and_restarted_resumes_every_unfinished_job(service_fa
         assert db_facts(s.db_url, j["id"]) == {"results": 1, "terminal_events": 1, "running_jobs": 0}
 
 
-def test_sigterm_leaves_nothing_running(service_factory):
-    s = service_factory(shutdown_grace_s=0).start()
+@pytest.mark.parametrize("db", ["sqlite", "postgresql"])
+def test_sigterm_leaves_nothing_running(service_factory, request, db):
+    s = service_factory(_url(request, db), shutdown_grace_s=0).start()
     job = s.submit(tiny(2000))
     s.wait_solving(job["id"], iteration=1)
     pids = s.workers()
