@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import asyncio
+import functools
 import hashlib
 import json
 import time
@@ -111,14 +112,32 @@ def list_jobs(store: Store = Depends(get_store), owner: str = Depends(get_owner)
     return JobsPublic(jobs=[job_public(r) for r in rows], next_page_token=nxt)
 
 
+@functools.lru_cache(maxsize=1024)
+def _rendered(row) -> tuple[bytes, str]:
+    """The body and ETag of a job row.  Keyed by the whole row (every column), so a job that changed in
+    any way is rendered anew; a poller of an unchanged job gets the bytes of the previous render."""
+    body = job_public(row).model_dump_json().encode()
+    return body, _etag(body)
+
+
 @router.get("/jobs/{job_id}", response_model=JobPublic, responses={304: {"description": "not modified"},
                                                                     404: _problem}, summary="One job")
-def get_job(job_id: str, store: Store = Depends(get_store), owner: str = Depends(get_owner),
-            if_none_match: Annotated[Optional[str], Header()] = None):
-    resp = _job_response(_load(store, job_id, owner))
-    if _matches(if_none_match, resp.headers["ETag"]):
-        return Response(status_code=304, headers={"ETag": resp.headers["ETag"]})
-    return resp
+async def get_job(job_id: str, store: Store = Depends(get_store), owner: str = Depends(get_owner),
+                  if_none_match: Annotated[Optional[str], Header()] = None):
+    """The hottest route (clients poll it), kept lean: one lean read (:meth:`Store.get_fast`), on the event
+    loop for SQLite (a ~20 us local read in WAL mode, cheaper than the hop to the thread pool) and in the
+    thread pool for a networked database; the rendered body is cached by row content."""
+    jid = _valid_id(job_id)
+    if store.local:
+        row = store.get_fast(jid, owner)
+    else:
+        row = await run_in_threadpool(store.get_fast, jid, owner)
+    if row is None:
+        raise NotFound(f"no job {job_id!r}")
+    body, etag = _rendered(row)
+    if _matches(if_none_match, etag):
+        return Response(status_code=304, headers={"ETag": etag})
+    return Response(body, media_type="application/json", headers={"ETag": etag, "Cache-Control": "no-cache"})
 
 
 @router.post("/jobs/{job_id}:cancel", response_model=JobPublic, responses={404: _problem, 409: _problem},

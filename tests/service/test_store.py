@@ -194,3 +194,18 @@ def test_pagination_is_stable(engine):
     assert [r.id for r in rows] == [ids[0]]
     with pytest.raises(ValueError):
         store.list(page_token="garbage")
+
+
+def test_get_fast_reads_exactly_what_get_reads(engine):
+    """The GET route's lean read returns the same columns and values as the SQLAlchemy read, for a queued
+    and a running (claimed, with progress) job; owners are enforced; unknown ids are None."""
+    store = Store(engine)
+    a, b = submit(store, 2, owner="alice")
+    claim = store.claim("w1", 30.0, limit=1)[0]
+    store.progress(claim.job_id, claim.token, {"iteration": 4, "objective": 1.5})
+    for job in (a, b):
+        slow, fast = store.get(job.id, owner="alice"), store.get_fast(job.id, owner="alice")
+        assert tuple(fast) == tuple(slow) and fast._fields == tuple(slow._mapping.keys())
+        assert store.get_fast(job.id, owner="mallory") is None
+    assert store.get_fast(claim.job_id, owner="alice").progress_json == '{"iteration":4,"objective":1.5}'
+    assert store.get_fast("00000000-0000-0000-0000-000000000000", owner="alice") is None
