@@ -75,6 +75,7 @@ def create_app(settings: Optional[Settings] = None) -> FastAPI:
     app.state.playback = None
     errors.install(app)
     app.add_middleware(errors.BodySizeLimit, limit=settings.max_body_bytes)
+    app.include_router(jobs.lean_router)  # GET /v1/jobs/{id}
     app.include_router(jobs.router)
     app.include_router(exports.router)
     app.include_router(pages.router)

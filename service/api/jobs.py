@@ -120,13 +120,24 @@ def _rendered(row) -> tuple[bytes, str]:
     return body, _etag(body)
 
 
-@router.get("/jobs/{job_id}", response_model=JobPublic, responses={304: {"description": "not modified"},
-                                                                    404: _problem}, summary="One job")
-async def get_job(job_id: str, store: Store = Depends(get_store), owner: str = Depends(get_owner),
-                  if_none_match: Annotated[Optional[str], Header()] = None):
-    """The hottest route (clients poll it), kept lean: one lean read (:meth:`Store.get_fast`), on the event
-    loop for SQLite (a ~20 us local read in WAL mode, cheaper than the hop to the thread pool) and in the
-    thread pool for a networked database; the rendered body is cached by row content."""
+# The hottest route (clients poll it) lives on its own router without FastAPI dependencies: resolving
+# them (the router's ``get_owner``, ``get_store``, a header parameter) was a third of the server's CPU per
+# GET (cProfile under wrk).  It calls the same ``get_owner`` itself; the header is documented by hand.
+lean_router = APIRouter(prefix="/v1", tags=["jobs"], responses={400: _problem, 401: _problem, 413: _problem,
+                                                                 422: _problem})
+
+
+@lean_router.get("/jobs/{job_id}", response_model=JobPublic, summary="One job",
+                 responses={304: {"description": "not modified"}, 404: _problem},
+                 openapi_extra={"parameters": [{"name": "If-None-Match", "in": "header", "required": False,
+                                                "schema": {"type": "string"}}]})
+async def get_job(job_id: str, request: Request):
+    """One lean read (:meth:`Store.get_fast`), on the event loop for SQLite (a ~20 us local read in WAL
+    mode, cheaper than the hop to the thread pool) and in the thread pool for a networked database; the
+    rendered body is cached by row content."""
+    owner = await get_owner(request)
+    store: Store = request.app.state.store
+    if_none_match = request.headers.get("if-none-match")
     jid = _valid_id(job_id)
     if store.local:
         row = store.get_fast(jid, owner)

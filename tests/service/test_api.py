@@ -188,6 +188,9 @@ def test_bearer_tokens_separate_owners(sqlite_url):
         job = c.post("/v1/jobs", json=TINY, headers=a).json()
         assert c.get(f"/v1/jobs/{job['id']}", headers=a).status_code == 200
         assert_problem(c.get(f"/v1/jobs/{job['id']}", headers=b), 404)
+        # the GET route resolves no FastAPI dependencies (service/api/jobs.py, lean_router): it checks itself
+        assert_problem(c.get(f"/v1/jobs/{job['id']}"), 401)
+        assert_problem(c.get(f"/v1/jobs/{job['id']}", headers={"Authorization": "Bearer wrong"}), 401)
         assert_problem(c.post(f"/v1/jobs/{job['id']}:cancel", headers=b), 404)
         assert_problem(c.get(f"/v1/jobs/{job['id']}/events", headers=b), 404)
         assert c.get("/v1/jobs", headers=b).json()["jobs"] == []
