@@ -192,7 +192,7 @@ class WorkerPool:
         spec = {"db_url": self.db_url, "job_id": c.job_id, "token": c.token, "attempt": c.attempt,
                 "request_json": c.request_json, "lease_s": self.settings.lease_s,
                 "heartbeat_s": self.settings.heartbeat_period_s, "memory_mb": self.settings.job_memory_mb,
-                "progress_interval_s": 0.25, "stop_grace_s": self.settings.cancel_grace_s, "parent_pid": os.getpid(), "report_fd": w_fd}
+                "progress_interval_s": 0.25, "stop_grace_s": self.settings.cancel_grace_s, "nice": self.settings.worker_nice, "parent_pid": os.getpid(), "report_fd": w_fd}
         try:
             proc = subprocess.Popen([sys.executable, "-m", "service.worker"], stdin=subprocess.PIPE,
                                     stderr=subprocess.PIPE, cwd=os.getcwd(), env=_worker_env(), pass_fds=(w_fd,))

@@ -39,6 +39,8 @@ class Settings(BaseSettings):
     wall_time_grace_s: float = Field(120.0, ge=0, le=3600, description="hard kill at max_wall_time_s + this "
                                      "(the NLP build and result assembly are outside Ipopt's own clock)")
     job_memory_mb: int = Field(8192, ge=0, description="address-space cap per worker process (0: none)")
+    worker_nice: int = Field(10, ge=0, le=19, description="CPU niceness of the solver worker processes: the API "
+                             "keeps its latency while the solvers use every core (0: the service's own priority)")
     cancel_grace_s: float = Field(0.75, ge=0, le=3600, description="after a cancel (or a stop at shutdown) is "
                                   "noticed, the solver has this long to stop at its next check (an Ipopt iteration, "
                                   "a stage of the NLP build) before the worker ends the attempt itself; a cancel still "

@@ -47,6 +47,7 @@ from .outcome import classify, memory_error, out_of_memory
 from .store import Store
 
 POLL_S = 0.25          # cancel / fence polling period
+WORKER_NICE = 10       # default of the service's worker_nice: solvers run below the API's priority
 STOP_GRACE_S = 0.75    # after a stop request, the solver has this long to reach its callback
 
 
@@ -242,6 +243,13 @@ class Attempt:
 def main() -> int:
     spec = json.loads(sys.stdin.read())
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the service decides
+    # the API answers first: when the solvers and the HTTP server want the same cores, the scheduler gives
+    # the server its slice at once (p99 of GET while both cores solve, bench/RESULTS.md); an otherwise idle
+    # core still runs the solver at full speed
+    try:
+        os.nice(int(spec.get("nice", WORKER_NICE)))
+    except OSError:  # pragma: no cover - not permitted here: run at the service's priority
+        pass
     if spec.get("memory_mb"):
         # what every solve loads, loaded before the cap: at the cap, glibc aborts the process (exit 127)
         # when it cannot allocate a library's thread-local storage, instead of failing an allocation

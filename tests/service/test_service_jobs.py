@@ -118,6 +118,10 @@ def test_cancel_during_the_nlp_build_is_honoured_by_the_solver(service_factory):
         job = s.submit(tiny(2000))
         s.wait(job["id"], lambda j: j["status"] == "running" and "/" not in (j["worker"] or "/"),
                what="the worker process")
+        if delay == 0.0:  # the solver process runs below the API's CPU priority (worker_nice, default 10)
+            pid = int(s.job(job["id"])["worker"].split(":")[1])
+            with open(f"/proc/{pid}/stat") as f:
+                assert int(f.read().rsplit(")", 1)[1].split()[16]) == 10
         time.sleep(delay)
         assert s.job(job["id"])["progress"] is None  # still building: Ipopt has not started
         assert s.client.post(f"/v1/jobs/{job['id']}:cancel").status_code == 202
