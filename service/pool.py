@@ -9,8 +9,8 @@ under the attempt's token -- the worker itself only reads the database -- and wa
   if not (it crashed: SIGKILL, segfault, abort) the attempt is ``lost`` at once -- the job goes back
   to the queue, or fails with ``worker_lost`` after ``max_attempts``;
 * it outlives ``max_wall_time_s + wall_time_grace_s``: SIGKILL, the job fails with ``wall_time``;
-* a cancel is pending for longer than ``CANCEL_KILL_AFTER_S`` (the worker's own stop did not land, e.g.
-  a long C++ call in the NLP build holds the GIL): SIGKILL, the job is ``cancelled`` here;
+* a cancel is pending for longer than ``cancel_grace_s + CANCEL_KILL_MARGIN_S`` (the worker's own stop
+  did not land, e.g. a long C++ call in the NLP build holds the GIL): SIGKILL, the job is ``cancelled`` here;
 * on shutdown no new claims are made; running attempts get ``shutdown_grace_s`` to finish, then
   SIGTERM (they stop Ipopt and hand the job back), then SIGKILL and the hand-back is done here.
 
@@ -35,16 +35,18 @@ import subprocess
 import sys
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Optional
 
+from .outcome import memory_error, out_of_memory_text
 from .settings import Settings
 from .store import Claim, Store
 
 log = logging.getLogger("runpredict.pool")
 
 TICK_S = 0.25             # supervisor loop period (cancel enforcement, exits, renewals)
-CANCEL_KILL_AFTER_S = 1.25  # a pending cancel the worker has not honoured by then is enforced by SIGKILL
+CANCEL_KILL_MARGIN_S = 0.5  # a cancel pending cancel_grace_s + this is enforced by SIGKILL (1.25 s by default)
 
 
 def _process_state(pid: int) -> str:
@@ -64,10 +66,12 @@ class Slot:
     reader: Optional[threading.Thread] = None
     started: float = field(default_factory=time.monotonic)
     killed_for: Optional[str] = None
+    err_reader: Optional[threading.Thread] = None
+    stderr_tail: deque = field(default_factory=lambda: deque(maxlen=20))
 
     def exited(self) -> bool:
-        """The process has ended and every report it sent has been applied."""
-        return self.proc.poll() is not None and (self.reader is None or not self.reader.is_alive())
+        """The process has ended, every report it sent has been applied and its stderr read to the end."""
+        return self.proc.poll() is not None and all(t is None or not t.is_alive() for t in (self.reader, self.err_reader))
 
 
 def _describe(rc: int) -> str:
@@ -88,6 +92,7 @@ class WorkerPool:
         self.thread: Optional[threading.Thread] = None
         self.lock = threading.Lock()
         self.last_error: Optional[str] = None
+        self.cancel_kill_after_s = settings.cancel_grace_s + CANCEL_KILL_MARGIN_S
 
     # ------------------------------------------------------------ lifecycle
     def start(self) -> None:
@@ -159,7 +164,7 @@ class WorkerPool:
         wall_now = time.time()
         with self.lock:
             for s in live:
-                if s.claim.job_id in pending and wall_now - pending[s.claim.job_id] > CANCEL_KILL_AFTER_S:
+                if s.claim.job_id in pending and wall_now - pending[s.claim.job_id] > self.cancel_kill_after_s:
                     log.warning("job %s: cancel not honoured in time, killing worker %d", s.claim.job_id, s.proc.pid)
                     s.killed_for = "cancel"
                     _signal(s.proc, signal.SIGKILL)
@@ -187,10 +192,10 @@ class WorkerPool:
         spec = {"db_url": self.db_url, "job_id": c.job_id, "token": c.token, "attempt": c.attempt,
                 "request_json": c.request_json, "lease_s": self.settings.lease_s,
                 "heartbeat_s": self.settings.heartbeat_period_s, "memory_mb": self.settings.job_memory_mb,
-                "progress_interval_s": 0.25, "parent_pid": os.getpid(), "report_fd": w_fd}
+                "progress_interval_s": 0.25, "stop_grace_s": self.settings.cancel_grace_s, "nice": self.settings.worker_nice, "parent_pid": os.getpid(), "report_fd": w_fd}
         try:
             proc = subprocess.Popen([sys.executable, "-m", "service.worker"], stdin=subprocess.PIPE,
-                                    cwd=os.getcwd(), env=_worker_env(), pass_fds=(w_fd,))
+                                    stderr=subprocess.PIPE, cwd=os.getcwd(), env=_worker_env(), pass_fds=(w_fd,))
             os.close(w_fd)
             proc.stdin.write(json.dumps(spec).encode())
             proc.stdin.close()
@@ -202,6 +207,9 @@ class WorkerPool:
         slot.reader = threading.Thread(target=self._apply_reports, args=(slot, r_fd), daemon=True,
                                        name=f"reports-{proc.pid}")
         slot.reader.start()
+        slot.err_reader = threading.Thread(target=_forward_stderr, args=(proc.stderr, slot.stderr_tail), daemon=True,
+                                           name=f"stderr-{proc.pid}")
+        slot.err_reader.start()
         with self.lock:
             self.slots.append(slot)
         log.info("job %s attempt %d: worker %d", c.job_id, c.attempt, proc.pid)
@@ -246,6 +254,12 @@ class WorkerPool:
                                                  f"+ {self.settings.wall_time_grace_s:g} s grace)"})
         elif s.killed_for == "shutdown":
             self.store.release(c.job_id, c.token, reason="shutdown")
+        elif rc != 0 and out_of_memory_text("".join(s.stderr_tail)):
+            # died of an allocation it could not catch (e.g. glibc aborts when a library's thread-local
+            # storage cannot be allocated at the cap): a limit, not a lost worker -- not retried
+            log.warning("job %s: worker %d %s out of memory", c.job_id, s.proc.pid, _describe(rc))
+            self.store.finish(c.job_id, c.token, status="failed", error=memory_error(
+                self.settings.job_memory_mb, what=f"the worker process {_describe(rc)} at an allocation"))
         else:
             # a worker that settled its job already makes these writes no-ops (fenced by the token)
             st = self.store.lost(c.job_id, c.token, detail=f"worker process {s.proc.pid} {_describe(rc)}")
@@ -260,9 +274,25 @@ def _signal(proc: subprocess.Popen, sig: int) -> None:
         pass
 
 
+def _forward_stderr(pipe, tail: deque) -> None:
+    """Copy a worker's stderr to the service's, keeping its last lines (they tell how it died)."""
+    with pipe:
+        for raw in pipe:
+            line = raw.decode(errors="replace")
+            tail.append(line)
+            try:
+                sys.stderr.write(line)
+                sys.stderr.flush()
+            except (OSError, ValueError):  # the service's stderr is gone: keep draining the pipe
+                pass
+
+
 def _worker_env() -> dict:
     env = dict(os.environ)
     # the worker must import the same code as the service, wherever it was started from
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env["PYTHONPATH"] = here + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    # one process per core already: a multi-threaded OpenBLAS in each of them oversubscribes the cores
+    # (measured on 2 busy cores: the initial guess's least-squares fit took 11.5 s instead of 1.2 s)
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")
     return env

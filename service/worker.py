@@ -12,16 +12,21 @@ transaction would stall every other writer.  Any object with the reporter method
 Three threads of control:
 
 * the main thread builds and solves (:func:`solver.solve.solve`); its iteration callback writes
-  progress (throttled, fenced) and returns True to stop Ipopt when a stop was asked for;
+  progress (throttled, fenced) and returns True to stop Ipopt when a stop was asked for; before Ipopt
+  starts, solve() asks :meth:`Attempt.should_stop` between the stages of the NLP build and during the
+  initial guess's fit, and a stop found there is settled at once (``cancelled`` / handed back);
 * the watchdog thread, independent of the solver, sends a lease renewal every ``heartbeat_s`` (the
   supervisor also renews it from its own process, see :mod:`service.pool`), polls the
   job for a cancel or a lost lease every 0.25 s, notices when its parent service died, and is the
-  backstop when the solver does not reach its next callback in time (the NLP build, a slow
-  iteration): it then writes ``cancelled`` (or hands the job back) itself and ends the process;
+  backstop when the solver does not reach its next check within ``stop_grace_s`` (the service's
+  ``cancel_grace_s``; a long build stage, a slow iteration): it then writes ``cancelled`` (or hands
+  the job back) itself and ends the process;
 * SIGTERM (graceful shutdown of the service) asks for a stop; the attempt hands the job back.
 
-Limits: the address space is capped with ``RLIMIT_AS`` before anything is built; a failure at the cap
-is reported as ``memory_limit`` (the peak address space, ``VmPeak``, tells).  The wall-time backstop
+Limits: the address space is capped with ``RLIMIT_AS`` before anything is built; an allocation that
+fails at the cap (``MemoryError``, CasADi's ``std::bad_alloc``, a library that cannot be mapped:
+:func:`service.outcome.out_of_memory`) or Ipopt's ``Insufficient_Memory`` ends the job ``failed`` with
+reason ``memory_limit``, naming the cap and its value.  The wall-time backstop
 (SIGKILL) lives in the parent (:mod:`service.pool`).
 """
 from __future__ import annotations
@@ -38,23 +43,27 @@ import time
 
 from .db import make_engine
 from .models import CANCELLED, FAILED
-from .outcome import classify, memory_error
+from .outcome import classify, memory_error, out_of_memory
 from .store import Store
 
 POLL_S = 0.25          # cancel / fence polling period
+WORKER_NICE = 10       # default of the service's worker_nice: solvers run below the API's priority
 STOP_GRACE_S = 0.75    # after a stop request, the solver has this long to reach its callback
-MEMORY_MARGIN_MB = 64  # VmPeak this close to the cap counts as "at the cap"
 
 
-def _vm_peak_mb() -> float:
-    try:
-        with open("/proc/self/status") as f:
-            for line in f:
-                if line.startswith("VmPeak:"):
-                    return int(line.split()[1]) / 1024
-    except OSError:  # pragma: no cover - not Linux
-        pass
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+def _allocation(e: BaseException) -> str:
+    """What failed to allocate, without the exception's text (CasADi's names source paths)."""
+    chain, seen = [], set()
+    while e is not None and id(e) not in seen:
+        seen.add(id(e))
+        chain.append(e)
+        e = e.__cause__ or e.__context__
+    text = " ".join(str(x).lower() for x in chain)
+    if "bad_alloc" in text:
+        return "std::bad_alloc in CasADi, building or evaluating the NLP"
+    if "failed to map segment" in text:
+        return "a shared library could not be mapped"
+    return f"{type(chain[0]).__name__} in the solving process"
 
 
 def _finite(x):
@@ -105,6 +114,8 @@ class Attempt:
         self.lock = threading.Lock()
         self.last_progress = 0.0
         self.unsent = None  # the latest progress, while throttling holds it back
+        self.settled = False  # the stop was settled from should_stop(), before solve() returned
+        self.stop_grace_s = float(spec.get("stop_grace_s", STOP_GRACE_S))
 
     def request_stop(self, reason: str) -> None:
         with self.lock:
@@ -131,13 +142,15 @@ class Attempt:
                 self.request_stop("lost")
             elif cancel:
                 self.request_stop("cancel")
-            if self.stop_at is not None and time.monotonic() - self.stop_at > STOP_GRACE_S and not self.done.is_set():
+            if self.stop_at is not None and time.monotonic() - self.stop_at > self.stop_grace_s and not self.done.is_set():
                 self._backstop()
 
     def _backstop(self) -> None:
         """The solver did not stop in time: settle the job from here and end the process."""
         try:
-            if self.reason == "cancel":
+            if self.settled:
+                pass
+            elif self.reason == "cancel":
                 self.out.finish(self.job_id, self.token, status=CANCELLED)
             elif self.reason == "shutdown":
                 self.out.release(self.job_id, self.token)
@@ -154,6 +167,23 @@ class Attempt:
             self._send_progress()
         return self.stop.is_set()
 
+    def should_stop(self) -> bool:
+        """``solve(should_stop=...)``: asked between the NLP build stages and during the initial guess.
+
+        Once it says True, solve() is bound to return ``User_Requested_Stop``; a cancel is therefore
+        settled here at once (``cancelled``, no result), a shutdown hands the job back -- before solve()
+        returns, which takes another ~1 s of freeing the NLP's expression graphs."""
+        if not self.stop.is_set():
+            return False
+        with self.lock:
+            first, self.settled = not self.settled, True
+        if first:
+            if self.reason == "cancel":
+                self.out.finish(self.job_id, self.token, status=CANCELLED, solver_status="User_Requested_Stop")
+            elif self.reason == "shutdown":
+                self.out.release(self.job_id, self.token)
+        return True
+
     def _send_progress(self) -> None:
         d, self.unsent = self.unsent, None
         if d is None:
@@ -169,46 +199,62 @@ class Attempt:
         threading.Thread(target=self.watchdog, name="watchdog", daemon=True).start()
         self.out.heartbeat(self.job_id, self.token, s["lease_s"], worker=f"{socket.gethostname()}:{os.getpid()}")
         memory_mb = s.get("memory_mb") or 0
+        failure = None
         try:
             from solver.problem import RunningProblem
             from solver.solve import solve
             problem = RunningProblem.model_validate_json(s["request_json"])
             t0 = time.monotonic()
-            sol = solve(problem, progress=self.on_progress)
+            sol = solve(problem, progress=self.on_progress, should_stop=self.should_stop)
             solve_s = time.monotonic() - t0
             self._send_progress()  # the last iteration, if throttling held it back
             result = sol.to_dict()
         except BaseException as e:  # MemoryError, or CasADi's RuntimeError from a failed allocation
             self.done.set()
-            if self.reason == "lost":
+            if self.reason == "lost" or self.settled:
                 return
-            at_cap = memory_mb and _vm_peak_mb() >= memory_mb - MEMORY_MARGIN_MB
-            if isinstance(e, MemoryError) or at_cap:
-                err = memory_error(memory_mb)
+            if out_of_memory(e):
+                failure = memory_error(memory_mb, what=_allocation(e))
             else:
-                err = {"reason": "internal", "detail": f"{type(e).__name__} in the solver worker"}
+                failure = {"reason": "internal", "detail": f"{type(e).__name__} in the solver worker"}
                 print(f"runpredict worker {os.getpid()}: {e!r}", file=sys.stderr)
-            self.out.finish(self.job_id, self.token, status=FAILED, error=err)
+        if failure is not None:  # reported here, after the except block: the failed build is freed by now
+            self.out.finish(self.job_id, self.token, status=FAILED, error=failure)
             return
         self.done.set()
-        if self.reason == "lost":
+        if self.reason == "lost" or self.settled:
             return
         if self.reason == "shutdown":
             self.out.release(self.job_id, self.token)
             return
-        at_cap = bool(memory_mb) and _vm_peak_mb() >= memory_mb - MEMORY_MARGIN_MB
-        status, error = classify(result["solver"], cancelled=self.reason == "cancel", memory_hit=at_cap,
+        status, error = classify(result["solver"], cancelled=self.reason == "cancel", memory_limit_mb=memory_mb,
                                  max_wall_time_s=problem.options.max_wall_time_s)
         if status == CANCELLED:  # the client no longer wants it; the watchdog may have settled it already
             result = None
-        self.out.finish(self.job_id, self.token, status=status, solver_status=sol.status,
-                          error=error, result=result, request_hash=s.get("request_hash"), solve_seconds=solve_s)
+        try:
+            self.out.finish(self.job_id, self.token, status=status, solver_status=sol.status,
+                            error=error, result=result, request_hash=s.get("request_hash"), solve_seconds=solve_s)
+        except MemoryError:  # encoding the result JSON needed more than the cap left
+            result = None
+            self.out.finish(self.job_id, self.token, status=FAILED, solver_status=sol.status, solve_seconds=solve_s,
+                            error=memory_error(memory_mb, sol.status, "encoding the result"))
 
 
 def main() -> int:
     spec = json.loads(sys.stdin.read())
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the service decides
+    # the API answers first: when the solvers and the HTTP server want the same cores, the scheduler gives
+    # the server its slice at once (p99 of GET while both cores solve, bench/RESULTS.md); an otherwise idle
+    # core still runs the solver at full speed
+    try:
+        os.nice(int(spec.get("nice", WORKER_NICE)))
+    except OSError:  # pragma: no cover - not permitted here: run at the service's priority
+        pass
     if spec.get("memory_mb"):
+        # what every solve loads, loaded before the cap: at the cap, glibc aborts the process (exit 127)
+        # when it cannot allocate a library's thread-local storage, instead of failing an allocation
+        import casadi
+        casadi.load_nlpsol("ipopt")
         limit = int(spec["memory_mb"]) * 2**20
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
     engine = make_engine(spec["db_url"])

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import asyncio
+import functools
 import hashlib
 import json
 import time
@@ -111,14 +112,43 @@ def list_jobs(store: Store = Depends(get_store), owner: str = Depends(get_owner)
     return JobsPublic(jobs=[job_public(r) for r in rows], next_page_token=nxt)
 
 
-@router.get("/jobs/{job_id}", response_model=JobPublic, responses={304: {"description": "not modified"},
-                                                                    404: _problem}, summary="One job")
-def get_job(job_id: str, store: Store = Depends(get_store), owner: str = Depends(get_owner),
-            if_none_match: Annotated[Optional[str], Header()] = None):
-    resp = _job_response(_load(store, job_id, owner))
-    if _matches(if_none_match, resp.headers["ETag"]):
-        return Response(status_code=304, headers={"ETag": resp.headers["ETag"]})
-    return resp
+@functools.lru_cache(maxsize=1024)
+def _rendered(row) -> tuple[bytes, str]:
+    """The body and ETag of a job row.  Keyed by the whole row (every column), so a job that changed in
+    any way is rendered anew; a poller of an unchanged job gets the bytes of the previous render."""
+    body = job_public(row).model_dump_json().encode()
+    return body, _etag(body)
+
+
+# The hottest route (clients poll it) lives on its own router without FastAPI dependencies: resolving
+# them (the router's ``get_owner``, ``get_store``, a header parameter) was a third of the server's CPU per
+# GET (cProfile under wrk).  It calls the same ``get_owner`` itself; the header is documented by hand.
+lean_router = APIRouter(prefix="/v1", tags=["jobs"], responses={400: _problem, 401: _problem, 413: _problem,
+                                                                 422: _problem})
+
+
+@lean_router.get("/jobs/{job_id}", response_model=JobPublic, summary="One job",
+                 responses={304: {"description": "not modified"}, 404: _problem},
+                 openapi_extra={"parameters": [{"name": "If-None-Match", "in": "header", "required": False,
+                                                "schema": {"type": "string"}}]})
+async def get_job(job_id: str, request: Request):
+    """One lean read (:meth:`Store.get_fast`), on the event loop for SQLite (a ~20 us local read in WAL
+    mode, cheaper than the hop to the thread pool) and in the thread pool for a networked database; the
+    rendered body is cached by row content."""
+    owner = await get_owner(request)
+    store: Store = request.app.state.store
+    if_none_match = request.headers.get("if-none-match")
+    jid = _valid_id(job_id)
+    if store.local:
+        row = store.get_fast(jid, owner)
+    else:
+        row = await run_in_threadpool(store.get_fast, jid, owner)
+    if row is None:
+        raise NotFound(f"no job {job_id!r}")
+    body, etag = _rendered(row)
+    if _matches(if_none_match, etag):
+        return Response(status_code=304, headers={"ETag": etag})
+    return Response(body, media_type="application/json", headers={"ETag": etag, "Cache-Control": "no-cache"})
 
 
 @router.post("/jobs/{job_id}:cancel", response_model=JobPublic, responses={404: _problem, 409: _problem},

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import datetime as dt
 import json
+import time
 
 import pytest
 from sqlalchemy import func, select
@@ -106,6 +107,32 @@ def test_cancel_running_within_two_seconds(svc):
     assert svc.client.post(f"/v1/jobs/{solving['id']}:cancel").status_code == 200  # already cancelled: no-op
 
 
+def test_cancel_during_the_nlp_build_is_honoured_by_the_solver(service_factory):
+    """With the worker's backstops out of the way (``cancel_grace_s`` = 60 s), a cancel that arrives while
+    the worker is building the NLP is honoured by the solver's own check at the next build stage
+    (``solve(should_stop=...)``): the job ends ``cancelled`` with ``User_Requested_Stop``, before Ipopt
+    ever started, within the longest build stage of this problem plus polling (the derivative construction,
+    ~2.5 s on an idle core), and no process was killed."""
+    s = service_factory(cancel_grace_s=60).start()
+    for delay in (0.0, 1.0, 3.0):  # into the imports / the transcription, the derivatives, nlpsol or the guess
+        job = s.submit(tiny(2000))
+        s.wait(job["id"], lambda j: j["status"] == "running" and "/" not in (j["worker"] or "/"),
+               what="the worker process")
+        if delay == 0.0:  # the solver process runs below the API's CPU priority (worker_nice, default 10)
+            pid = int(s.job(job["id"])["worker"].split(":")[1])
+            with open(f"/proc/{pid}/stat") as f:
+                assert int(f.read().rsplit(")", 1)[1].split()[16]) == 10
+        time.sleep(delay)
+        assert s.job(job["id"])["progress"] is None  # still building: Ipopt has not started
+        assert s.client.post(f"/v1/jobs/{job['id']}:cancel").status_code == 202
+        end = s.wait_terminal(job["id"], timeout=60)
+        assert end["status"] == "cancelled" and end["solver_status"] == "User_Requested_Stop", end
+        assert end["progress"] is None and end["error"] is None and not end["result_available"]
+        assert ts(end["finished_at"]) - ts(end["cancel_requested_at"]) < 6.0, (delay, end)
+        assert results_of(s.db_url, job["id"]) == 0
+    assert "killing worker" not in s.log_text()  # neither the cancel backstop nor the wall-time kill acted
+
+
 def test_ipopt_wall_time_is_a_wall_time_failure(svc):
     job = svc.submit(tiny(2000, max_wall_time_s=1.0))
     end = svc.wait_terminal(job["id"])
@@ -122,13 +149,22 @@ def test_hard_wall_time_kill(service_factory):
     assert "hard kill" in end["error"]["detail"] and end["attempts"] == 1 and not end["result_available"]
 
 
-def test_memory_cap(service_factory):
-    """A 600 MB address-space cap: this problem needs ~0.9 GB, the job fails with ``memory_limit``."""
-    s = service_factory(job_memory_mb=600).start()
+@pytest.mark.parametrize("cap_mb", [150, 600])
+def test_memory_cap(service_factory, cap_mb):
+    """An address-space cap below what the problem needs (~0.9 GB).  At 600 MB CasADi's derivative
+    construction fails with ``std::bad_alloc`` (caught in the worker); at 150 MB the worker process dies of
+    an allocation it cannot catch (OpenBLAS gives up and exits; the supervisor reads it on the worker's
+    stderr).  Either way the job fails at once with reason ``memory_limit`` naming the cap and its value,
+    and is not retried."""
+    s = service_factory(job_memory_mb=cap_mb).start()
     job = s.submit(tiny(3))
     end = s.wait_terminal(job["id"])
     assert end["status"] == "failed" and end["error"]["reason"] == "memory_limit", end
-    assert end["attempts"] == 1  # a limit is not retried
+    assert end["error"]["limit_mb"] == cap_mb
+    assert f"RUNPREDICT_JOB_MEMORY_MB = {cap_mb} MB" in end["error"]["detail"]
+    assert "/" not in end["error"]["detail"].replace("std::bad_alloc", "")  # no source paths leak
+    assert end["attempts"] == 1 and not end["result_available"]  # a limit is not retried
+    assert results_of(s.db_url, job["id"]) == 0
 
 
 def test_a_converging_job_succeeds_and_is_reused(svc):
