@@ -10,6 +10,8 @@ import datetime
 import os
 import sys
 
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: one BLAS thread per solve
+
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 from solver.gait import GaitError  # noqa: E402

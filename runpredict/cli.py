@@ -8,7 +8,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+
+# One BLAS thread per solve (set before numpy loads OpenBLAS): the solver itself is single-threaded, and
+# an oversubscribed multi-threaded OpenBLAS made the initial guess's least-squares fit ~10x slower on
+# busy cores (measured; the service's worker processes do the same, service/pool.py).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from pydantic import ValidationError
 
