@@ -17,6 +17,8 @@ import statistics
 import sys
 import time
 
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: one BLAS thread per solve
+
 import casadi as ca
 import numpy as np
 
