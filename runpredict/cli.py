@@ -29,7 +29,7 @@ def _problem_from_args(a):
     if a.arm_swing:
         fields["arm_swing"] = True
     opts = {k: getattr(a, k) for k in ("n_samples", "n_ctrl_support", "n_ctrl_flight", "n_support_nodes",
-                                        "max_iter", "max_wall_time_s", "hessian", "derivatives", "threads",
+                                        "n_flight_dynamics_nodes", "max_iter", "max_wall_time_s", "hessian", "derivatives", "threads",
                                         "stance_spring_nm_per_rad_per_kg") if getattr(a, k) is not None}
     if opts:
         fields["options"] = SolverOptions(**opts)
@@ -121,6 +121,7 @@ def main(argv=None) -> int:
     s.add_argument("--n-ctrl-support", dest="n_ctrl_support", type=int)
     s.add_argument("--n-ctrl-flight", dest="n_ctrl_flight", type=int)
     s.add_argument("--n-support-nodes", dest="n_support_nodes", type=int)
+    s.add_argument("--n-flight-dynamics-nodes", dest="n_flight_dynamics_nodes", type=int)
     s.add_argument("--hessian", choices=["exact", "gauss-newton", "limited-memory"])
     s.add_argument("--derivatives", choices=["casadi", "nodal"])
     s.add_argument("--threads", type=int)

@@ -81,7 +81,8 @@ def _copy_problem_flags(src: argparse.ArgumentParser, dst: argparse.ArgumentPars
             dst.add_argument(*act.option_strings, dest=act.dest, type=act.type, choices=act.choices, help=act.help)
 
 
-_OPTION_FLAGS = ("n_samples", "n_ctrl_support", "n_ctrl_flight", "n_support_nodes", "max_iter", "max_wall_time_s",
+_OPTION_FLAGS = ("n_samples", "n_ctrl_support", "n_ctrl_flight", "n_support_nodes", "n_flight_dynamics_nodes",
+                 "max_iter", "max_wall_time_s",
                  "hessian", "threads", "stance_spring_nm_per_rad_per_kg")
 
 

@@ -428,8 +428,9 @@ class Transcription:
 
     def flight_dynamics_nodes(self):
         """Flight nodes where the rotational equations of motion (zero net moment about the COM) are
-        imposed: every flight sample, so that the result obeys the equations of motion at every sample
-        it reports (translation is ballistic by construction).
+        imposed: by default every flight sample, so that the result obeys the equations of motion at
+        every sample it reports (translation is ballistic by construction); ``n_flight_dynamics_nodes``
+        spreads fewer evenly (take-off and landing included).
 
         Measured on paper-normal (14 flight samples, exact Hessian): with 8 flight control points this
         converges in 96 iterations and the fine-grid audit (10x the samples) finds at most 7e-4 BW m
@@ -437,7 +438,11 @@ class Transcription:
         control points the spline satisfied the samples and oscillated between them (9 BW m).  (An
         earlier note here blamed rank deficiency for not imposing them everywhere; that was measured
         with a nodal gradient whose structural zeros Ipopt read uninitialized.)"""
-        return list(range(len(self.grid.t_fl)))
+        Kf = len(self.grid.t_fl)
+        m = self.problem.options.n_flight_dynamics_nodes
+        if m is None or m >= Kf:
+            return list(range(Kf))
+        return sorted(set(np.round(np.linspace(0, Kf - 1, m)).astype(int).tolist()))
 
     def _elbows(self, q):
         """Fore-aft position of each elbow relative to the pelvis origin, in the pelvis frame (m)."""

@@ -35,6 +35,10 @@ class SolverOptions(BaseModel):
                            "every sample is a constraint node")
     n_ctrl_support: int = Field(10, ge=5, le=30, description="B-spline control points per DOF, support phase")
     n_ctrl_flight: int = Field(8, ge=5, le=30, description="B-spline control points per DOF, flight phase")
+    n_flight_dynamics_nodes: Optional[int] = Field(None, ge=2, le=201, description="flight nodes where the "
+                                                   "rotational equations of motion are imposed (null: every "
+                                                   "flight sample; fewer leave a residual between them, "
+                                                   "reported in checks)")
     n_support_nodes: Optional[int] = Field(20, ge=8, le=201, description="contact-inequality/cost nodes "
                                            "in support (None: every support sample)")
     threads: int = Field(1, ge=1, le=64, description="threads evaluating the node functions")
