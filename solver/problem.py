@@ -39,6 +39,9 @@ class SolverOptions(BaseModel):
                                                    "rotational equations of motion are imposed (null: every "
                                                    "flight sample; fewer leave a residual between them, "
                                                    "reported in checks)")
+    flight_continuation: bool = Field(True, description="with flight dynamics at every flight sample: "
+                                      "first solve with them at n_ctrl_flight - 2 spread nodes, then the "
+                                      "full problem from there (see solver.solve.solve)")
     n_support_nodes: Optional[int] = Field(20, ge=8, le=201, description="contact-inequality/cost nodes "
                                            "in support (None: every support sample)")
     threads: int = Field(1, ge=1, le=64, description="threads evaluating the node functions")

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import platform
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Optional
 
 import casadi as ca
@@ -110,9 +110,80 @@ def _lists(a):
     return np.asarray(a, float).tolist()
 
 
+# The second stage starts at a converged neighbour: the paper's backpack case needed 104 iterations; one
+# that has not converged by this many is stuck (ill-conditioned every-sample conditions), and the
+# first stage's gait is returned instead (see solve).
+STAGE2_MAX_ITER = 250
+
+
 def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]] = None,
           warm_start: Optional[dict] = None, *, should_stop: Optional[Callable[[], bool]] = None) -> Solution:
     """Solve one running step; never raises for a solver failure (the result carries the status).
+
+    Continuation in the flight constraints (``SolverOptions.flight_continuation``, on by default when
+    the rotational flight dynamics are to hold at every flight sample and no warm start is given): first
+    solve with them at ``n_ctrl_flight - 2`` evenly spread flight nodes, then solve the requested problem
+    from that solution.  Measured: with the every-sample conditions from the cold guess, long flights
+    (4 m/s, 24-27 flight samples; the paper's backpack case) did not converge within 900 s, while the
+    spread-node problem converged on all 9 cases tried.  ``solver.stages`` in the result reports both.
+    When the second stage does not converge but the first did, the first stage's gait is returned
+    (``success`` true) with a line in ``solver.warnings`` saying that its flight dynamics hold at the
+    spread nodes only; ``checks`` reports the residual between them.  Iteration and wall-time limits
+    are for both stages together.
+    """
+    o = problem.options
+    if not (o.flight_continuation and o.n_flight_dynamics_nodes is None and warm_start is None):
+        return _solve_once(problem, progress, warm_start, should_stop)
+    t0 = time.perf_counter()
+    p1 = problem.model_copy(update={"options": o.model_copy(
+        update={"n_flight_dynamics_nodes": max(2, o.n_ctrl_flight - 2)})})
+    s1 = _solve_once(p1, progress, None, should_stop)
+    s1.data["request"] = problem.model_dump(mode="json")
+    s1.problem = problem
+    if s1.status == "User_Requested_Stop" or "design" not in s1.data:
+        return s1
+    left = o.max_wall_time_s - (time.perf_counter() - t0)
+    n1 = s1.iterations
+    stage1 = {k: s1.data["solver"][k] for k in ("status", "iterations", "objective", "max_constraint_violation",
+                                                  "build_time_s", "solve_time_s")}
+    stage1["n_flight_dynamics_nodes"] = p1.options.n_flight_dynamics_nodes
+    if left <= 1.0 or n1 >= o.max_iter:   # the budget (iterations, wall time) is for both stages
+        s1.data["solver"]["stages"] = [stage1]
+        return s1
+
+    def prog2(p):
+        return progress(replace(p, iteration=p.iteration + n1 + 1)) if progress else False
+
+    p2 = problem.model_copy(update={"options": o.model_copy(update={"max_wall_time_s": left,
+                                                                     "max_iter": min(o.max_iter - n1, STAGE2_MAX_ITER)})})
+    s2 = _solve_once(p2, prog2, s1.data, should_stop, mu_init=1e-4)
+    sv = s2.data["solver"]
+    stage2 = {k: sv[k] for k in stage1 if k in sv}
+    stage2["n_flight_dynamics_nodes"] = None
+    if not s2.success and s1.success and s2.status != "User_Requested_Stop":
+        # keep the converged spread-node gait, and say so: its flight moment residual between the nodes
+        # is in checks (max_flight_rotational_residual_bw_m_fine_grid)
+        kf = len(s1.data["trajectory"]["time_s"]) - sum(s1.data["trajectory"]["contact"]["right"])
+        s1.data["solver"]["stages"] = [stage1, stage2]
+        s1.data["solver"]["warnings"] = [
+            f"flight dynamics hold at {stage1['n_flight_dynamics_nodes']} spread flight nodes, not at every "
+            f"flight sample (~{kf}): the every-sample problem did not converge from this solution "
+            f"({stage2['status']}); see checks.max_flight_rotational_residual_bw_m_fine_grid"]
+        s1.data["solver"]["iterations"] = s1.iterations = n1 + s2.iterations
+        s1.data["solver"]["solve_time_s"] = s1.solve_time_s = s1.solve_time_s + s2.solve_time_s
+        s1.data["solver"]["build_time_s"] = s1.build_time_s = s1.build_time_s + s2.build_time_s
+        return s1
+    s2.data["request"] = problem.model_dump(mode="json")
+    s2.problem = problem
+    sv["stages"] = [stage1, stage2]
+    sv["iterations"] = s2.iterations = n1 + s2.iterations
+    sv["build_time_s"] = s2.build_time_s = s1.build_time_s + s2.build_time_s
+    sv["solve_time_s"] = s2.solve_time_s = s1.solve_time_s + s2.solve_time_s
+    return s2
+
+
+def _solve_once(problem: RunningProblem, progress, warm_start, should_stop, mu_init: Optional[float] = None):
+    """One Ipopt solve of ``problem`` (see :func:`solve`).
 
     ``progress`` is called at every Ipopt iteration; a truthy return stops Ipopt (``User_Requested_Stop``).
     ``should_stop`` (no arguments) is asked before each stage of the NLP build (transcription, derivative
@@ -140,6 +211,8 @@ def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]
             "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6,
             "ipopt.mu_strategy": "adaptive", "ipopt.obj_scaling_factor": o.objective_scale,
             "ipopt.hessian_approximation": "limited-memory" if o.hessian == "limited-memory" else "exact"}
+    if mu_init is not None:
+        opts["ipopt.mu_init"] = mu_init
     # exact derivatives assembled node by node (solver.nodal); CasADi's own would be the same, slower
     if o.derivatives == "nodal":
         opts.update({"grad_f": derivatives["grad_f"], "jac_g": derivatives["jac_g"]})
