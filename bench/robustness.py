@@ -19,6 +19,14 @@ from solver.problem import RunningProblem  # noqa: E402
 from solver.solve import solve  # noqa: E402
 
 
+def _flight(s: dict) -> str:
+    """Where the flight rotational dynamics hold: every sample, or (stage-1 fallback) spread nodes."""
+    st = s.get("stages") or []
+    if s.get("warnings"):
+        return f"{st[0]['n_flight_dynamics_nodes']} spread nodes (stage 2: {st[-1]['status']})"
+    return "every sample" if not st or st[-1].get("n_flight_dynamics_nodes") is None else "spread nodes"
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--speeds", nargs="*", type=float, default=[2, 3, 4, 5])
@@ -28,8 +36,8 @@ def main():
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "ROBUSTNESS.md"))
     a = ap.parse_args()
     rows = ["", f"## {datetime.datetime.now().isoformat(timespec='minutes')}: `{' '.join(sys.argv)}`", "",
-            "| speed (m/s) | pack (kg) | height (m) | status | iterations | build+solve (s) | peak GRF (BW) | impulse ratio |",
-            "|---|---|---|---|---|---|---|---|"]
+            "| speed (m/s) | pack (kg) | height (m) | status | iterations | build+solve (s) | peak GRF (BW) | impulse ratio | flight dynamics | fine-grid flight moment (BW m) |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
     for v in a.speeds:
         for pk in a.packs:
             for h in a.heights:
@@ -37,13 +45,14 @@ def main():
                     opts = {"max_wall_time_s": a.max_wall_time} if a.max_wall_time else {}
                     p = RunningProblem(model="lower26", speed_mps=v, backpack_kg=pk, height_m=h, options=opts)
                 except (GaitError, ValueError) as e:
-                    rows.append(f"| {v} | {pk} | {h} | rejected: {e} | | | | |")
+                    rows.append(f"| {v} | {pk} | {h} | rejected: {e} | | | | | | |")
                     continue
                 r = solve(p).data
                 s, c = r["solver"], r["checks"]
                 rows.append(f"| {v} | {pk} | {h} | {s['status']} | {s['iterations']} | "
                             f"{s['build_time_s'] + s['solve_time_s']:.1f} | {c['peak_vertical_grf_bw']:.2f} | "
-                            f"{c['vertical_impulse_ratio']:.4f} |")
+                            f"{c['vertical_impulse_ratio']:.4f} | {_flight(s)} | "
+                            f"{c['max_flight_rotational_residual_bw_m_fine_grid']:.1e} |")
                 print(rows[-1], flush=True)
     with open(a.out, "a") as f:
         f.write("\n".join(rows) + "\n")
