@@ -77,7 +77,8 @@ def cmd_solve(a) -> int:
     with open(a.out, "w") as f:
         json.dump(sol.to_dict(), f)
     s, c = sol.data["solver"], sol.data["checks"]
-    print(json.dumps({"success": s["success"], "status": s["status"], "iterations": s["iterations"],
+    print(json.dumps({"success": s["success"], "status": s["status"], "warnings": s.get("warnings", []),
+                      "iterations": s["iterations"],
                       "objective": s["objective"], "max_constraint_violation": s["max_constraint_violation"],
                       "build_time_s": round(s["build_time_s"], 2), "solve_time_s": round(s["solve_time_s"], 2),
                       "peak_vertical_grf_bw": round(c["peak_vertical_grf_bw"], 3),

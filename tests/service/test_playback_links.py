@@ -75,3 +75,16 @@ def test_without_playback_server_the_redirect_is_503(sqlite_url):
         assert r.status_code == 503 and r.headers["content-type"].startswith("application/problem+json")
         assert "not running" in c.get("/").text
         assert c.get(f"/v1/jobs/{job}/playback.html").status_code == 409  # queued: no result yet
+
+
+def test_solver_warnings_are_shown_with_the_inputs():
+    """A converged result that carries solver warnings (the stage-1 fallback: flight dynamics at spread
+    nodes only) says so on the page, not just "converged"."""
+    from types import SimpleNamespace
+
+    from web.playback.session import inputs_markdown
+    job = SimpleNamespace(id="j", preset="paper-normal", request={"model": "lower26"}, solve_seconds=None)
+    w = "flight dynamics hold at 6 spread flight nodes, not at every flight sample (~24)"
+    text = inputs_markdown(job, {"gait": {}, "solver": {"status": "Solve_Succeeded", "warnings": [w]}})
+    assert f"**Warning**: {w}" in text
+    assert "Warning" not in inputs_markdown(job, {"gait": {}, "solver": {"status": "Solve_Succeeded"}})

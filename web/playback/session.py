@@ -61,6 +61,8 @@ def inputs_markdown(job: JobView, result: Optional[dict]) -> str:
                      f"{g.get('cadence_steps_per_min', 0):.0f} steps/min)")
         lines.append(f"**Solver**: {s.get('status')} after {s.get('iterations')} iterations; "
                      f"build {s.get('build_time_s', 0):.1f} s, solve {s.get('solve_time_s', 0):.1f} s")
+        for w in s.get("warnings") or []:
+            lines.append(f"**Warning**: {w}")
         c = result.get("checks", {})
         if c:
             lines.append(f"**Checks**: vertical impulse ratio {c.get('vertical_impulse_ratio', float('nan')):.3f}, "
