@@ -34,9 +34,9 @@ def _check(nlp, d, x, rng):
     assert np.allclose(np.array(d["jac_g"](x, [])[0]), np.array(g0), rtol=1e-14, atol=1e-14)
 
 
-def test_toy_nodal_nlp_matches_casadi():
-    """A chain of nonlinear nodes with a shared parameter, a constant input and cross-node couplings."""
-    rng = np.random.default_rng(3)
+def _toy():
+    """A chain of nonlinear nodes with a shared parameter (not in the cost), a constant input and
+    cross-node couplings."""
     K = 7
     x = ca.MX.sym("x", 2 * K + 1)
     u, s = ca.SX.sym("u", 2), ca.SX.sym("s")
@@ -51,27 +51,14 @@ def test_toy_nodal_nlp_matches_casadi():
         o = outs[0]
         g = ca.vertcat(ca.vec(o["y"][:, 1:] - o["y"][:, :-1]), X[0] + X[-1], o["y"][0, 0] - 3 * X[3])
         return ca.sum2(o["cost"]) + 2 * X[1], g
-
-    nlp, d = build_nodal(x, [grp], assemble)
-    _check(nlp, d, rng.standard_normal(2 * K + 1), rng)
-
-
-def _toy():
-    K = 7
-    x = ca.MX.sym("x", 2 * K + 1)
-    u, s = ca.SX.sym("u", 2), ca.SX.sym("s")
-    t = ca.SX.sym("t")
-    fn = ca.Function("node", [u, s, t], [ca.vertcat(ca.sin(u[0] * u[1]) + s * t, ca.exp(0.3 * u[0]) * s ** 2),
-                                          (u[0] - 1) ** 2 + 10 * (u[1] - u[0] ** 2) ** 2],
-                     ["u", "s", "t"], ["y", "cost"])
-    U = ca.reshape(x[:2 * K], 2, K) * ca.DM([[1.0], [2.0]])
-    grp = NodeGroup("g", fn, [U, ca.repmat(x[2 * K], 1, K), ca.DM(np.linspace(0, 1, K)).T], 2)
-
-    def assemble(X, outs):
-        o = outs[0]
-        g = ca.vertcat(ca.vec(o["y"][:, 1:] - o["y"][:, :-1]), X[0] + X[-1])
-        return ca.sum2(o["cost"]) + 2 * X[1], g
     return build_nodal(x, [grp], assemble)
+
+
+def test_toy_nodal_nlp_matches_casadi():
+    """A chain of nonlinear nodes with a shared parameter, a constant input and cross-node couplings."""
+    rng = np.random.default_rng(3)
+    nlp, d = _toy()
+    _check(nlp, d, rng.standard_normal(nlp["x"].numel()), rng)
 
 
 def test_ipopt_iterates_with_nodal_derivatives_equal_casadis_and_repeat():
