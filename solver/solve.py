@@ -100,7 +100,6 @@ class Solution:
     build_time_s: float
     solve_time_s: float
     data: dict = field(repr=False)
-    raw: dict = field(default_factory=dict, repr=False)   # x, lam_g, lam_x, g names (not serialized)
 
     def to_dict(self) -> dict:
         return self.data
@@ -160,26 +159,24 @@ def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]
     sv = s2.data["solver"]
     stage2 = {k: sv[k] for k in stage1 if k in sv}
     stage2["n_flight_dynamics_nodes"] = None
-    if not s2.success and s1.success and s2.status != "User_Requested_Stop":
+    fallback = not s2.success and s1.success and s2.status != "User_Requested_Stop"
+    if fallback:
         # keep the converged spread-node gait, and say so: its flight moment residual between the nodes
         # is in checks (max_flight_rotational_residual_bw_m_fine_grid)
         kf = len(s1.data["trajectory"]["time_s"]) - sum(s1.data["trajectory"]["contact"]["right"])
-        s1.data["solver"]["stages"] = [stage1, stage2]
         s1.data["solver"]["warnings"] = [
             f"flight dynamics hold at {stage1['n_flight_dynamics_nodes']} spread flight nodes, not at every "
             f"flight sample (~{kf}): the every-sample problem did not converge from this solution "
             f"({stage2['status']}); see checks.max_flight_rotational_residual_bw_m_fine_grid"]
-        s1.data["solver"]["iterations"] = s1.iterations = n1 + s2.iterations
-        s1.data["solver"]["solve_time_s"] = s1.solve_time_s = s1.solve_time_s + s2.solve_time_s
-        s1.data["solver"]["build_time_s"] = s1.build_time_s = s1.build_time_s + s2.build_time_s
-        return s1
-    s2.data["request"] = problem.model_dump(mode="json")
-    s2.problem = problem
+    out = s1 if fallback else s2
+    out.data["request"] = problem.model_dump(mode="json")
+    out.problem = problem
+    sv = out.data["solver"]
     sv["stages"] = [stage1, stage2]
-    sv["iterations"] = s2.iterations = n1 + s2.iterations
-    sv["build_time_s"] = s2.build_time_s = s1.build_time_s + s2.build_time_s
-    sv["solve_time_s"] = s2.solve_time_s = s1.solve_time_s + s2.solve_time_s
-    return s2
+    sv["iterations"] = out.iterations = n1 + s2.iterations
+    sv["build_time_s"] = out.build_time_s = s1.build_time_s + s2.build_time_s
+    sv["solve_time_s"] = out.solve_time_s = s1.solve_time_s + s2.solve_time_s
+    return out
 
 
 def _solve_once(problem: RunningProblem, progress, warm_start, should_stop, mu_init: Optional[float] = None):
@@ -193,13 +190,17 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop, mu_i
     holds only ``request`` and ``solver`` (see :func:`_stopped_before_ipopt`).
     """
     t0 = time.perf_counter()
-    if should_stop is not None and should_stop():
+
+    def stopped() -> bool:
+        return should_stop is not None and bool(should_stop())
+
+    if stopped():
         return _stopped_before_ipopt(problem, t0)
     tr = Transcription(problem)
-    if should_stop is not None and should_stop():
+    if stopped():
         return _stopped_before_ipopt(problem, t0)
     nlp, lbx, ubx, lbg, ubg, gnames, derivatives = tr.build()
-    if should_stop is not None and should_stop():
+    if stopped():
         return _stopped_before_ipopt(problem, t0)
     o = problem.options
     cb = _IterationCallback(nlp["x"].numel(), nlp["g"].numel(), _stop_either(progress, should_stop))
@@ -220,14 +221,14 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop, mu_i
         opts["hess_lag"] = derivatives["hess_lag" if o.hessian == "exact" else "hess_gauss_newton"]
     solver = ca.nlpsol("running", "ipopt", nlp, opts)
     cb.solver = solver
-    if should_stop is not None and should_stop():
+    if stopped():
         return _stopped_before_ipopt(problem, t0)
     try:
         with guess.stop_when(should_stop):
             x0 = tr.lift(tr.initial_guess() if warm_start is None else _warm_vector(tr, warm_start))
     except guess.Stopped:
         return _stopped_before_ipopt(problem, t0)
-    if should_stop is not None and should_stop():
+    if stopped():
         return _stopped_before_ipopt(problem, t0)
     build_time = time.perf_counter() - t0
     t1 = time.perf_counter()
@@ -253,10 +254,8 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop, mu_i
         "worst_constraint": worst, "build_time_s": build_time, "solve_time_s": solve_time,
         "n_variables": int(len(x)), "n_constraints": int(len(gv)), "versions": _versions(),
     }
-    raw = {"x": x, "lam_g": np.array(sol["lam_g"]).ravel(), "lam_x": np.array(sol["lam_x"]).ravel(),
-           "g": gv, "g_names": gnames}
     return Solution(problem, success, status, data["solver"]["iterations"], data["solver"]["objective"] or math.nan,
-                    viol, build_time, solve_time, data, raw)
+                    viol, build_time, solve_time, data)
 
 
 def _stop_either(progress, should_stop):
