@@ -24,6 +24,7 @@ solve: $(STAMP)
 
 # The whole test suite (slow solver cases included).
 test: $(STAMP)
+	.ci/test-deps
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
