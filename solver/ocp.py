@@ -348,7 +348,9 @@ class Transcription:
                                      np.full(nj, 1 / tf_), np.full(nj, 1 / tf_ ** 2)]))
         Zs_t = Zs * ca.repmat(sc_s, 1, Ks)
         Zf_t = Zf * ca.repmat(sc_f, 1, Kf)
-        rest = ca.vertcat(*[Zs_t[sk.index(nm) - 6, 0] for nm in STANCE_SPRING_DOFS])
+        kr = self.problem.options.stance_knee_rest_deg
+        rest = ca.vertcat(*[ca.MX(math.radians(kr)) if (nm == "knee_angle_r" and kr is not None)
+                            else Zs_t[sk.index(nm) - 6, 0] for nm in STANCE_SPRING_DOFS])
         groups = [
             NodeGroup("support", self.n_sup, [Zs_t[:nj, :], Zs_t[nj:2 * nj, :], Zs_t[2 * nj:3 * nj, :],
                                               Zs_t[3 * nj:, :], ca.repmat(prm, 1, Ks), ca.repmat(rest, 1, Ks)], 6,

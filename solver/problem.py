@@ -60,6 +60,10 @@ class SolverOptions(BaseModel):
                                "spike, which a rigid model without heel pad cannot represent physically")
     stance_spring_nm_per_rad_per_kg: float = Field(5.0, ge=0.0, le=20.0, description="passive (tendon-like) "
                                                    "stiffness of the stance knee and ankle, not in the cost")
+    stance_knee_rest_deg: Optional[float] = Field(None, ge=0.0, le=60.0, description="rest angle of the "
+                                                  "stance knee spring; None: the knee's strike angle "
+                                                  "(paper-normal with 15: stance knee 16-57 deg but swing "
+                                                  "peak 40 deg and twice the torque cost; see ROBUSTNESS.md)")
     foot_joint_stiffness_nm_per_rad_per_kg: float = Field(
         0.15, ge=0.0, le=5.0, description="passive stiffness of the toe (metatarsophalangeal) and "
         "subtalar joints, not in the cost: the unloaded toes and the light swing foot are otherwise "
