@@ -80,13 +80,14 @@ def fit_support(tr, Ps0: np.ndarray, prm0: np.ndarray, max_nfev: int = 25):
                 "thoracic_extension", "elbow_flex", "shoulder_flex")
     names = list(tr.sk.dof_names[6:]) + ["alpha"]
     prior_sd = np.array([0.15 if n.startswith(sagittal) or n == "alpha" else 0.03 for n in names])
-    X = ca.MX.sym("X", n_ps + 2)                  # Ps, u_ref, pelvis height offset
+    X = ca.SX.sym("X", n_ps + 2)                  # Ps, u_ref, pelvis height offset (SX: a small, fast fit)
     Ps = ca.reshape(X[:n_ps], Ps0.shape[0], Ps0.shape[1])
     prm = ca.vertcat(X[n_ps], prm0[1], prm0[2])
     S, _ = tr.phase_values(Ps, ca.DM.zeros(3 + nj, tr.nf))
-    out = tr.f_sup.map(Ks)(S[0][:nj, :], S[1][:nj, :], S[2][:nj, :],
-                           ca.vertcat(S[0][nj, :], S[1][nj, :], S[2][nj, :]), ca.repmat(prm, 1, Ks))
-    q, qd, qdd = out[0], out[1], out[2]
+    # the pelvis motion only (the stance-leg kinematics, not the inverse dynamics)
+    out = tr.g_sup_kin.map(Ks)(S[0][:nj, :], S[1][:nj, :], S[2][:nj, :],
+                               ca.vertcat(S[0][nj, :], S[1][nj, :], S[2][nj, :]), ca.repmat(prm, 1, Ks))
+    q, qd, qdd = out[0], out[1], ca.vertcat(out[2], S[2][:nj, :])
     res = [
         (q[0, :] - ca.DM(v * t).T) / 0.01,
         (q[1, :] - X[n_ps + 1] - ca.DM(y).T) / 0.01,
@@ -101,7 +102,8 @@ def fit_support(tr, Ps0: np.ndarray, prm0: np.ndarray, max_nfev: int = 25):
         (X[:n_ps] - Ps0.ravel(order="F")) / ca.DM(np.tile(prior_sd, Ps0.shape[1])),
     ]
     r = ca.vertcat(*[ca.vec(e) for e in res])
-    F = ca.Function("guess_fit", [X], [r, ca.jacobian(r, X)])
+    Fr = ca.Function("guess_fit", [X], [r])
+    Fj = ca.Function("guess_fit_jac", [X], [ca.jacobian(r, X)])
     lbx, ubx = tr._bounds()
     a = n_ps
     lb = np.concatenate([lbx[:a], [lbx[-3]], [-1.0]])
@@ -113,11 +115,11 @@ def fit_support(tr, Ps0: np.ndarray, prm0: np.ndarray, max_nfev: int = 25):
 
     def fun(x):
         _check_stop()
-        return np.array(F(x)[0]).ravel()
+        return np.array(Fr(x)).ravel()
 
     def jac(x):
         _check_stop()
-        return np.array(F(x)[1])
+        return np.array(Fj(x))
 
     _check_stop()
 

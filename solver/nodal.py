@@ -136,11 +136,11 @@ def build_nodal(x: ca.MX, groups: Sequence[NodeGroup],
     hess = ca.Function("nodal_hess_lag", [x, p, lam_f, lam_g], [ca.triu(H)],
                        ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
     out = {"grad_f": grad_f, "jac_g": jac_g, "hess_lag": hess}
-    if all(nd["FGN"] is not None for nd in node):
+    if any(nd["FGN"] is not None for nd in node):
         # Gauss-Newton: the objective's least-squares curvature sum_k c_k 2 J_r^T J_r only (positive
-        # semi-definite; the constraints' curvature is left out)
+        # semi-definite; the constraints' curvature and the groups without a residual are left out)
         H = ca.MX(x.numel(), x.numel())
-        for nd in node:
+        for nd in (nd for nd in node if nd["FGN"] is not None):
             K, nu = nd["gr"].K, nd["nu"]
             c = np.array(ca.densify(nd["c"])).ravel()
             wk = c[nd["cost_row"] + nd["ny"] * np.arange(K)]

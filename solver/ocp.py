@@ -148,6 +148,33 @@ class Transcription:
         Rs, ps = link_poses(self.sk, q)
         return ca.vertcat(*[(ps[l] + ca.mtimes(Rs[l], ca.DM(p)))[1] for l, p in points])
 
+    def _contact_rules(self, Fh, Mh, alpha, prm):
+        """Support-phase inequalities (all >= 0) of the stance foot's ground wrench ``Fh`` (body weights)
+        and moment ``Mh`` about the world origin (body weights x m): normal force >= F_MIN_BW, friction
+        pyramid, CoP within the band around the rolling contact line (ZMP, eqs. 20/25), free yaw moment
+        bounded (ZYM, eqs. 26-27).
+
+        During support (take-off node excepted) the foot is loaded with at least F_MIN_BW body weights:
+        the multiplied CoP/yaw forms, (bound * Fy - moment) >= 0, are then non-degenerate (as Fy -> 0
+        they would all become active with vanishing gradients and unload the leg)."""
+        o = self.problem.options
+        u_ref, z0, psi0 = prm[0], prm[1], prm[2]
+        s = self.sole.contact(alpha)[2]
+        contact_w = ca.vertcat(u_ref, 0, z0) + ca.mtimes(_ry(psi0), ca.vertcat(-s, 0, 0))
+        ch = ca.vertcat(contact_w[0], contact_w[2])
+        pF = ca.vertcat(Mh[2] - ch[0] * Fh[1], -Mh[0] - ch[1] * Fh[1])   # (CoP - contact) * Fy
+        e_h = ca.vertcat(ca.cos(psi0), -ca.sin(psi0))
+        e_l = ca.vertcat(ca.sin(psi0), ca.cos(psi0))
+        a_h, a_l = ca.dot(pF, e_h), ca.dot(pF, e_l)
+        yawF = Mh[1] * Fh[1] + Mh[0] * Fh[0] + Mh[2] * Fh[2]           # free yaw moment x Fy
+        mu, band = o.friction_mu, o.cop_band_m
+        wl = 0.5 * (self.foot_r.half_width_heel + self.foot_r.half_width_ball)
+        cy_ = o.yaw_moment_per_newton_m
+        return ca.vertcat(Fh[1] - F_MIN_BW, mu * Fh[1] - Fh[0], mu * Fh[1] + Fh[0], mu * Fh[1] - Fh[2],
+                          mu * Fh[1] + Fh[2], band * Fh[1] - a_h, band * Fh[1] + a_h,
+                          wl * Fh[1] - a_l, wl * Fh[1] + a_l,
+                          cy_ * Fh[1] ** 2 - yawF, cy_ * Fh[1] ** 2 + yawF)
+
     def _build_node_functions(self):
         sk, nj, W = self.sk, self.nj, self.weight
         o = self.problem.options
@@ -180,23 +207,7 @@ class Transcription:
         qd = ca.vertcat(qd_pel, qdj)
         qdd = ca.vertcat(qdd_pel, qddj)
         tau, F, M = inverse_dynamics(sk, q, qd, qdd, contact_link=self.foot_r.link)
-        Fh, Mh = F / W, M / W                    # body weights, body weights x metres
-        ch = ca.vertcat(contact_w[0], contact_w[2])
-        pF = ca.vertcat(Mh[2] - ch[0] * Fh[1], -Mh[0] - ch[1] * Fh[1])   # (CoP - contact) * Fy
-        e_h = ca.vertcat(ca.cos(psi0), -ca.sin(psi0))
-        e_l = ca.vertcat(ca.sin(psi0), ca.cos(psi0))
-        a_h, a_l = ca.dot(pF, e_h), ca.dot(pF, e_l)
-        yawF = Mh[1] * Fh[1] + Mh[0] * Fh[0] + Mh[2] * Fh[2]           # free yaw moment x Fy
-        mu, band = o.friction_mu, o.cop_band_m
-        wl = 0.5 * (self.foot_r.half_width_heel + self.foot_r.half_width_ball)
-        cy_ = o.yaw_moment_per_newton_m
-        # During support (take-off node excepted) the foot is loaded with at least F_MIN_BW body weights:
-        # the multiplied CoP/yaw forms below, (bound * Fy - moment) >= 0, are then non-degenerate (as
-        # Fy -> 0 they would all become active with vanishing gradients and unload the leg).
-        g_contact = ca.vertcat(Fh[1] - F_MIN_BW, mu * Fh[1] - Fh[0], mu * Fh[1] + Fh[0], mu * Fh[1] - Fh[2],
-                               mu * Fh[1] + Fh[2], band * Fh[1] - a_h, band * Fh[1] + a_h,
-                               wl * Fh[1] - a_l, wl * Fh[1] + a_l,
-                               cy_ * Fh[1] ** 2 - yawF, cy_ * Fh[1] ** 2 + yawF)
+        g_contact = self._contact_rules(F / W, M / W, alpha, prm)
         pts_l = self._foot_points(self.foot_l)
         pts_r_toe = self._foot_points(self.foot_r)[-1:]
         heights = self._heights(q, pts_l + pts_r_toe)
@@ -297,9 +308,15 @@ class Transcription:
         Zf = ca.vertcat(Fv[0][:3, :], Fv[1][:3, :], Fv[2][:3, :], Fv[0][3:, :], Fv[1][3:, :], Fv[2][3:, :])
         return Zs, Zf
 
+    # rows of the second lifted block per node: support (pelvis q, qd, qdd; tau / W; F / W, M / W),
+    # flight (pelvis translation, rate, acceleration; tau / W); rates in phase-normalized time
+    def _n_dyn_rows(self):
+        return 18 + self.nj + 6, 9 + self.nj
+
     def lifted_sizes(self):
         Ks, Kf = len(self.grid.t_sup), len(self.grid.t_fl)
-        return (3 * self.nj + 3) * Ks, (9 + 3 * self.nj) * Kf, 6
+        rs, rf = self._n_dyn_rows()
+        return (3 * self.nj + 3) * Ks, (9 + 3 * self.nj) * Kf, 6, rs * Ks, rf * Kf
 
     def lift(self, x_design: np.ndarray) -> np.ndarray:
         """Full NLP vector (design + lifted node values) consistent with a design vector."""
@@ -307,32 +324,48 @@ class Transcription:
         Ps, Pf, prm = self.unpack(X)
         S, Fv = self.phase_values(Ps, Pf)
         gr = self.grid
-        S = [S[d] * gr.t_s ** d for d in range(3)]
-        Fv = [Fv[d] * gr.t_f ** d for d in range(3)]
+        ts_, tf_, W = gr.t_s, gr.t_f, self.weight
+        S = [S[d] * ts_ ** d for d in range(3)]
+        Fv = [Fv[d] * tf_ ** d for d in range(3)]
         Zs, Zf = self._stack_nodes(S, Fv)
-        _, _, to = self.evaluate(X)
-        return np.concatenate([np.asarray(x_design).ravel(), np.array(ca.vec(Zs)).ravel(),
-                               np.array(ca.vec(Zf)).ravel(), np.array(ca.vertcat(to["com"], to["com_d"])).ravel()])
+        sup, fl, to = self.evaluate(X)
+        Ys = ca.vertcat(sup["q"][:6, :], sup["qd"][:6, :] * ts_, sup["qdd"][:6, :] * ts_ ** 2, sup["tau"] / W,
+                        sup["grf"] / W, sup["m_o"] / W)
+        Yf = ca.vertcat(fl["q"][:3, :], fl["qd"][:3, :] * tf_, fl["qdd"][:3, :] * tf_ ** 2, fl["tau"] / W)
+        parts = [Zs, Zf, ca.vertcat(to["com"], to["com_d"]), Ys, Yf]
+        return np.concatenate([np.asarray(x_design).ravel()] + [np.array(ca.vec(v)).ravel() for v in parts])
 
     def build(self):
         """Returns ``(nlp, lbx, ubx, lbg, ubg, g_names, derivative_options)``.
 
         The NLP is *lifted*: the per-node inputs (q, qd, qdd of every node, and the take-off COM state)
-        are extra variables tied to the control points by linear equalities, so that every nonlinear
-        term depends on one node's variables only, and the constraints and the cost are linear in the
-        node functions' outputs.  That makes it a nodal NLP (:mod:`solver.nodal`): its exact gradient,
-        Jacobian and Lagrangian Hessian are assembled from per-node derivative functions
-        (``derivative_options`` are the matching ``nlpsol`` options).
+        are extra variables tied to the control points by linear equalities, and so are the stages of
+        each node's physics (the pelvis motion, the joint torques, the ground wrench; see
+        :meth:`_build_nlp_node_functions`), tied to their node functions by equalities.  Every nonlinear
+        term then depends on one node's variables only and is one stage deep, and the constraints and
+        the cost are linear in the node functions' outputs.  That makes it a nodal NLP
+        (:mod:`solver.nodal`): its exact gradient, Jacobian and Lagrangian Hessian are assembled from
+        small per-node derivative functions (``derivative_options`` are the matching ``nlpsol`` options).
+        The lifting adds as many variables as equalities, so the freedom count of the module docstring
+        is unchanged.
         """
-        sk, nj, gr = self.sk, self.nj, self.grid
+        sk, nj, gr, W = self.sk, self.nj, self.grid, self.weight
         nd = sum(self.sizes())
-        a, b, c = self.lifted_sizes()
+        a, b, c, d_, e_ = self.lifted_sizes()
+        rs, rf = self._n_dyn_rows()
         Ks, Kf = len(gr.t_sup), len(gr.t_fl)
-        X = ca.MX.sym("X", nd + a + b + c)
+        X = ca.MX.sym("X", nd + a + b + c + d_ + e_)
         Ps, Pf, prm = self.unpack(X[:nd])
-        Zs = ca.reshape(X[nd:nd + a], 3 * nj + 3, Ks)
-        Zf = ca.reshape(X[nd + a:nd + a + b], 9 + 3 * nj, Kf)
-        cv = X[nd + a + b:]
+        o1 = nd
+        Zs = ca.reshape(X[o1:o1 + a], 3 * nj + 3, Ks)
+        o1 += a
+        Zf = ca.reshape(X[o1:o1 + b], 9 + 3 * nj, Kf)
+        o1 += b
+        cv = X[o1:o1 + c]
+        o1 += c
+        Ys = ca.reshape(X[o1:o1 + d_], rs, Ks)
+        o1 += d_
+        Yf = ca.reshape(X[o1:o1 + e_], rf, Kf)
         S, Fv = self.phase_values(Ps, Pf)
         lbg, ubg, names = [], [], []
 
@@ -348,21 +381,36 @@ class Transcription:
                                      np.full(nj, 1 / tf_), np.full(nj, 1 / tf_ ** 2)]))
         Zs_t = Zs * ca.repmat(sc_s, 1, Ks)
         Zf_t = Zf * ca.repmat(sc_f, 1, Kf)
+        sc_ys = ca.DM(np.concatenate([np.ones(6), np.full(6, 1 / ts_), np.full(6, 1 / ts_ ** 2), np.ones(nj + 6)]))
+        sc_yf = ca.DM(np.concatenate([np.ones(3), np.full(3, 1 / tf_), np.full(3, 1 / tf_ ** 2), np.ones(nj)]))
+        Ys_t = Ys * ca.repmat(sc_ys, 1, Ks)
+        Yf_t = Yf * ca.repmat(sc_yf, 1, Kf)
         kr = self.problem.options.stance_knee_rest_deg
         rest = ca.vertcat(*[ca.MX(math.radians(kr)) if (nm == "knee_angle_r" and kr is not None)
                             else Zs_t[sk.index(nm) - 6, 0] for nm in STANCE_SPRING_DOFS])
+        qj_s, qdj_s, qddj_s, a3_s = Zs_t[:nj, :], Zs_t[nj:2 * nj, :], Zs_t[2 * nj:3 * nj, :], Zs_t[3 * nj:, :]
+        qp_s, qdp_s, qddp_s = Ys_t[0:6, :], Ys_t[6:12, :], Ys_t[12:18, :]
+        tau_s, fm_s = Ys_t[18:18 + nj, :], Ys_t[18 + nj:, :]
+        prm_s = ca.repmat(prm, 1, Ks)
+        th_f, thd_f, thdd_f = Zf_t[0:3, :], Zf_t[3:6, :], Zf_t[6:9, :]
+        qj_f, qdj_f, qddj_f = Zf_t[9:9 + nj, :], Zf_t[9 + nj:9 + 2 * nj, :], Zf_t[9 + 2 * nj:, :]
+        p_f, pd_f, pdd_f, tau_f = Yf_t[0:3, :], Yf_t[3:6, :], Yf_t[6:9, :], Yf_t[9:, :]
         groups = [
-            NodeGroup("support", self.n_sup, [Zs_t[:nj, :], Zs_t[nj:2 * nj, :], Zs_t[2 * nj:3 * nj, :],
-                                              Zs_t[3 * nj:, :], ca.repmat(prm, 1, Ks), ca.repmat(rest, 1, Ks)], 6,
-                      self.r_sup),
-            NodeGroup("flight", self.n_fl, [Zf_t[0:3, :], Zf_t[3:6, :], Zf_t[6:9, :], Zf_t[9:9 + nj, :],
-                                            Zf_t[9 + nj:9 + 2 * nj, :], Zf_t[9 + 2 * nj:, :],
-                                            ca.repmat(cv[:3], 1, Kf), ca.repmat(cv[3:], 1, Kf),
-                                            ca.DM(gr.t_fl - gr.t_s).T], 8, self.r_fl),
+            NodeGroup("sup_kin", self.g_sup_kin, [qj_s, qdj_s, qddj_s, a3_s, prm_s], 5),
+            NodeGroup("sup_dyn", self.g_sup_dyn, [qp_s, qdp_s, qddp_s, qj_s, qdj_s, qddj_s], 6),
+            NodeGroup("sup_con", self.g_sup_con, [fm_s, a3_s, prm_s], 3),
+            NodeGroup("sup_geo", self.g_sup_geo, [qp_s, qdp_s, qj_s, qdj_s], 4),
+            NodeGroup("sup_cost", self.g_sup_cost, [tau_s, qj_s, qddj_s, ca.repmat(rest, 1, Ks)], 4,
+                      self.r_sup_cost),
+            NodeGroup("fl_kin", self.g_fl_kin, [th_f, thd_f, thdd_f, qj_f, qdj_f, qddj_f, ca.repmat(cv[:3], 1, Kf),
+                                                ca.repmat(cv[3:], 1, Kf), ca.DM(gr.t_fl - gr.t_s).T], 8),
+            NodeGroup("fl_dyn", self.g_fl_dyn, [p_f, pd_f, pdd_f, th_f, thd_f, thdd_f, qj_f, qdj_f, qddj_f], 9),
+            NodeGroup("fl_geo", self.g_fl_geo, [p_f, th_f, qj_f], 3),
+            NodeGroup("fl_cost", self.g_fl_cost, [tau_f, qj_f, qddj_f], 3, self.r_fl_cost),
         ]
 
         def assemble(X_, outputs):
-            sup, fl = outputs
+            skin, sdyn, scon, sgeo, scost, fkin, fdyn, fgeo, fcost = outputs
             g = []
 
             def add(expr, lo, hi, name):
@@ -375,30 +423,41 @@ class Transcription:
 
             add(Zs - Zs_spline, 0.0, 0.0, "lift_support")
             add(Zf - Zf_spline, 0.0, 0.0, "lift_flight")
-            to = {k: v[:, -1] for k, v in sup.items()}       # the last support node is take-off (t_s)
-            add(cv - ca.vertcat(to["com"], to["com_d"]), 0.0, 0.0, "takeoff_com_state")
+            # the stages of the node physics (compared in the lifted, phase-normalized units)
+            add(Ys[0:18, :] - ca.vertcat(skin["q_pel"], skin["qd_pel"] * ts_, skin["qdd_pel"] * ts_ ** 2), 0.0, 0.0,
+                "lift_support_pelvis")
+            add(Ys[18:, :] - ca.vertcat(sdyn["tau"], sdyn["fm"]), 0.0, 0.0, "lift_support_dynamics")
+            add(Yf[0:9, :] - ca.vertcat(fkin["p"], fkin["pd"] * tf_, fkin["pdd"] * tf_ ** 2), 0.0, 0.0,
+                "lift_flight_pelvis")
+            add(Yf[9:, :] - fdyn["tau"], 0.0, 0.0, "lift_flight_dynamics")
+            q_s = ca.vertcat(qp_s, qj_s)
+            qd_s = ca.vertcat(qdp_s, qdj_s)
+            qdd_s = ca.vertcat(qddp_s, qddj_s)
+            # the last support node is take-off (t_s)
+            add(cv - ca.vertcat(sgeo["com"][:, -1], sgeo["com_d"][:, -1]), 0.0, 0.0, "takeoff_com_state")
             # support: contact wrench physics and clearance (CoP rules at all nodes but strike/take-off)
             soft = self.problem.options.soft_landing
-            add(sup["g_contact"][:, 1:-1] if soft else sup["g_contact"][:, :-1], 0.0, np.inf, "contact")
-            add(sup["heights"], 0.0, np.inf, "clearance_support")
-            add(to["grf"] / self.weight, 0.0, 0.0, "takeoff_zero_grf")
+            add(scon["g_contact"][:, 1:-1] if soft else scon["g_contact"][:, :-1], 0.0, np.inf, "contact")
+            add(sgeo["heights"], 0.0, np.inf, "clearance_support")
+            add(fm_s[:3, -1], 0.0, 0.0, "takeoff_zero_grf")
             if soft:  # the force builds up from zero at strike (no impulsive impact, see SolverOptions)
-                add(sup["grf"][:, 0] / self.weight, 0.0, 0.0, "strike_zero_grf")
+                add(fm_s[:3, 0], 0.0, 0.0, "strike_zero_grf")
             # flight: rotational equations of motion (at the nodes of flight_dynamics_nodes), clearance
-            add(fl["rot_residual"][:, self.flight_dynamics_nodes()], 0.0, 0.0, "flight_dynamics")
+            add(fdyn["rot_residual"][:, self.flight_dynamics_nodes()], 0.0, 0.0, "flight_dynamics")
             # (not at take-off, nor at landing: the landing state is the mirrored strike state, whose foot
             # is on the ground by construction; a clearance row there is a dependent active constraint)
-            add(fl["heights"][:, 1:-1], 0.0, np.inf, "clearance_flight")
+            add(fgeo["heights"][:, 1:-1], 0.0, np.inf, "clearance_flight")
             # take-off continuity (C2): joints from the splines, pelvis angles from the support side
             for d in range(3):
                 add(S[d][:nj, -1] - Fv[d][3:, 0], 0.0, 0.0, f"takeoff_joint_c{d}")
-            add(to["q"][3:6] - Zf_t[0:3, 0], 0.0, 0.0, "takeoff_pelvis_c0")
-            add(to["qd"][3:6] - Zf_t[3:6, 0], 0.0, 0.0, "takeoff_pelvis_c1")
-            add(to["qdd"][3:6] - Zf_t[6:9, 0], 0.0, 0.0, "takeoff_pelvis_c2")
+            add(q_s[3:6, -1] - th_f[:, 0], 0.0, 0.0, "takeoff_pelvis_c0")
+            add(qd_s[3:6, -1] - thd_f[:, 0], 0.0, 0.0, "takeoff_pelvis_c1")
+            add(qdd_s[3:6, -1] - thdd_f[:, 0], 0.0, 0.0, "takeoff_pelvis_c2")
             # periodic, left/right symmetric end state (end = mirrored start moved one step forward)
             Mi, Ms = sk.mirror_index, sk.mirror_sign
-            q0, qd0 = sup["q"][:, 0], sup["qd"][:, 0]
-            qT, qdT = fl["q"][:, -1], fl["qd"][:, -1]
+            q0, qd0 = q_s[:, 0], qd_s[:, 0]
+            qT = ca.vertcat(p_f[:, -1], th_f[:, -1], qj_f[:, -1])
+            qdT = ca.vertcat(pd_f[:, -1], thd_f[:, -1], qdj_f[:, -1])
             shift = np.zeros(self.nq)
             shift[0] = self.timing.step_length_m
             q0m = ca.vertcat(*[Ms[i] * q0[int(Mi[i])] for i in range(self.nq)]) + shift
@@ -406,16 +465,16 @@ class Transcription:
             add(qT - q0m, 0.0, 0.0, "symmetry_q")
             add(qdT - qd0m, 0.0, 0.0, "symmetry_qd")
             add(q0[0], 0.0, 0.0, "origin")
-            if "elbows" in sup:
+            if "elbows" in sgeo:
                 # the paper's full-body case: at right strike the right elbow is behind the trunk and
                 # the left one in front (counter-rotation); fore-aft in the pelvis frame
                 amp = 0.10 * self.problem.height_m
-                add(sup["elbows"][0, 0], -amp - 0.02, -amp + 0.02, "elbow_start_right")
-                add(sup["elbows"][1, 0], amp - 0.02, amp + 0.02, "elbow_start_left")
+                add(sgeo["elbows"][0, 0], -amp - 0.02, -amp + 0.02, "elbow_start_right")
+                add(sgeo["elbows"][1, 0], amp - 0.02, amp + 0.02, "elbow_start_left")
             # cost: integral of the active joint torques squared (eq. 23), in (body weight x 1 m)^2,
             # trapezoid on the nodes (each node's cost output is sum(((tau - tau_passive) / W)^2))
             ws, wf = _trapezoid_weights(gr.t_sup), _trapezoid_weights(gr.t_fl)
-            J = (ca.mtimes(sup["cost"], ca.DM(ws)) + ca.mtimes(fl["cost"], ca.DM(wf))) / gr.T
+            J = (ca.mtimes(scost["cost"], ca.DM(ws)) + ca.mtimes(fcost["cost"], ca.DM(wf))) / gr.T
             return J, ca.vertcat(*g)
 
         o = self.problem.options
@@ -424,7 +483,7 @@ class Transcription:
         lbx, ubx = self._bounds()
         # lifted variables unbounded: bounds on them were measured to hurt (dependent active bounds
         # through the lifting, Error_In_Step_Computation, and a worse basin from the same guess)
-        inf = np.full(a + b + c, np.inf)
+        inf = np.full(a + b + c + d_ + e_, np.inf)
         return (nlp, np.concatenate([lbx, -inf]), np.concatenate([ubx, inf]), np.concatenate(lbg),
                 np.concatenate(ubg), names, dopts)
 
@@ -487,30 +546,77 @@ class Transcription:
         return math.sqrt(self.problem.options.accel_regularization) * qddj / QDD_REF
 
     def _build_nlp_node_functions(self):
-        """The node functions of the NLP: the outputs the constraints use and the node's cost
-        ``sum(((tau - tau_passive) / W)^2) + eps sum((qdd / QDD_REF)^2)`` (see :meth:`build`)."""
-        W = self.weight
+        """The NLP's node functions, one small SX function per kind of nonlinearity (see :meth:`build`).
+
+        The pelvis motion (support: from the rolling stance foot through the inverted stance leg;
+        flight: the ballistic COM minus the body's COM offset), the actuated joint torques and the
+        stance foot's ground wrench are *lifted*: node variables tied to these functions by
+        equalities, so that no node function composes more than one stage.  Measured on lower26
+        (paper-normal), the exact Lagrangian Hessian of one support node took 1.74 M SX instructions
+        with the stages composed (the inverse dynamics of a pelvis pose that is itself a second-order
+        function of the stance leg, the contact rules products of its outputs); split like this the
+        same node needs about 0.25 M, the inverse dynamics' own Hessian (0.2 M) being most of it.
+
+        support (per node, K_s nodes)
+            ``sup_kin``  (qj, qdj, qddj, alpha, prm)          -> pelvis q, qd, qdd       (= lifted)
+            ``sup_dyn``  (pelvis q, qd, qdd, qj, qdj, qddj)   -> tau / W, F / W, M / W  (= lifted)
+            ``sup_con``  (F / W, M / W, alpha, prm)           -> contact inequalities
+            ``sup_geo``  (pelvis q, qd, qj, qdj)              -> foot-point heights, COM, COM rate
+            ``sup_cost`` (tau / W, qj, qddj, q_rest)          -> the node's cost
+        flight (per node, K_f nodes)
+            ``fl_kin``   (th, thd, thdd, qj, qdj, qddj, c_to, v_to, t) -> pelvis translation and rates
+            ``fl_dyn``   (pelvis p, pd, pdd, th, thd, thdd, qj, qdj, qddj) -> tau / W, rotational residual
+            ``fl_geo``   (pelvis p, th, qj)                   -> foot-point heights
+            ``fl_cost``  (tau / W, qj, qddj)                  -> the node's cost
+        Node cost: ``sum((tau / W - tau_passive / W)^2) + eps sum((qdd / QDD_REF)^2)``."""
+        sk, nj, W = self.sk, self.nj, self.weight
+        Fn = ca.Function
+        # ---- support
         f = self.f_sup
-        ins = f.sx_in()
-        q_rest = ca.SX.sym("q_rest", len(STANCE_SPRING_DOFS))
+        ins = f.sx_in()                       # qj, qdj, qddj, alpha (3), prm
         o = dict(zip(f.name_out(), f.call(ins)))
-        names = ["q", "qd", "qdd", "grf", "g_contact", "heights", "com", "com_d"]
-        outs = [o[k] for k in names]
+        self.g_sup_kin = Fn("sup_kin", ins, [o["q"][:6], o["qd"][:6], o["qdd"][:6]],
+                            f.name_in(), ["q_pel", "qd_pel", "qdd_pel"])
+        qj, qdj, qddj, a3, prm = ins
+        qp, qdp, qddp = ca.SX.sym("q_pel", 6), ca.SX.sym("qd_pel", 6), ca.SX.sym("qdd_pel", 6)
+        q, qd, qdd = ca.vertcat(qp, qj), ca.vertcat(qdp, qdj), ca.vertcat(qddp, qddj)
+        tau, F, M = inverse_dynamics(sk, q, qd, qdd, contact_link=self.foot_r.link)
+        self.g_sup_dyn = Fn("sup_dyn", [qp, qdp, qddp, qj, qdj, qddj], [tau[6:] / W, ca.vertcat(F, M) / W],
+                            ["q_pel", "qd_pel", "qdd_pel", "qj", "qdj", "qddj"], ["tau", "fm"])
+        fm = ca.SX.sym("fm", 6)
+        self.g_sup_con = Fn("sup_con", [fm, a3, prm], [self._contact_rules(fm[:3], fm[3:], a3[0], prm)],
+                            ["fm", "alpha", "prm"], ["g_contact"])
+        pts_l = self._foot_points(self.foot_l)
+        pts_r_toe = self._foot_points(self.foot_r)[-1:]
+        com = center_of_mass(sk, q)
+        geo_names = ["heights", "com", "com_d"]
+        geo = [self._heights(q, pts_l + pts_r_toe), com, ca.mtimes(ca.jacobian(com, q), qd)]
         if self.problem.arm_swing and self.problem.model == "full55":
-            names.append("elbows")
-            outs.append(self._elbows(o["q"]))
-        r = ca.vertcat((o["tau"] - self._passive(ins[0], q_rest)) / W, self._accel_regularization(ins[2]))
-        self.n_sup = ca.Function("support_nlp_node", [*ins, q_rest], outs + [ca.sumsqr(r)],
-                                 [*f.name_in(), "q_rest"], names + ["cost"])
-        self.r_sup = ca.Function("support_residual", [*ins, q_rest], [r])
+            geo_names.append("elbows")
+            geo.append(self._elbows(q))
+        self.g_sup_geo = Fn("sup_geo", [qp, qdp, qj, qdj], geo, ["q_pel", "qd_pel", "qj", "qdj"], geo_names)
+        tw = ca.SX.sym("tau", nj)
+        q_rest = ca.SX.sym("q_rest", len(STANCE_SPRING_DOFS))
+        r = ca.vertcat(tw - self._passive(qj, q_rest) / W, self._accel_regularization(qddj))
+        self.g_sup_cost = Fn("sup_cost", [tw, qj, qddj, q_rest], [ca.sumsqr(r)], ["tau", "qj", "qddj", "q_rest"],
+                             ["cost"])
+        self.r_sup_cost = Fn("sup_residual", [tw, qj, qddj, q_rest], [r])
+        # ---- flight
         f = self.f_fl
-        ins = f.sx_in()
+        ins = f.sx_in()                       # th, thd, thdd, qj, qdj, qddj, c_to, v_to, tt
         o = dict(zip(f.name_out(), f.call(ins)))
-        names = ["q", "qd", "rot_residual", "heights"]
-        r = ca.vertcat((o["tau"] - self._passive(ins[3])) / W, self._accel_regularization(ins[5]))
-        self.n_fl = ca.Function("flight_nlp_node", ins, [o[k] for k in names] + [ca.sumsqr(r)], f.name_in(),
-                                names + ["cost"])
-        self.r_fl = ca.Function("flight_residual", ins, [r])
+        self.g_fl_kin = Fn("fl_kin", ins, [o["q"][:3], o["qd"][:3], o["qdd"][:3]], f.name_in(), ["p", "pd", "pdd"])
+        th, thd, thdd, qj, qdj, qddj = ins[:6]
+        p, pd, pdd = ca.SX.sym("p", 3), ca.SX.sym("pd", 3), ca.SX.sym("pdd", 3)
+        qf, qdf, qddf = ca.vertcat(p, th, qj), ca.vertcat(pd, thd, qdj), ca.vertcat(pdd, thdd, qddj)
+        tau_f = inverse_dynamics(sk, qf, qdf, qddf)[0]
+        self.g_fl_dyn = Fn("fl_dyn", [p, pd, pdd, th, thd, thdd, qj, qdj, qddj], [tau_f[6:] / W, tau_f[3:6] / W],
+                           ["p", "pd", "pdd", "th", "thd", "thdd", "qj", "qdj", "qddj"], ["tau", "rot_residual"])
+        self.g_fl_geo = Fn("fl_geo", [p, th, qj], [self._heights(qf, self._foot_points(self.foot_r) + pts_l)],
+                           ["p", "th", "qj"], ["heights"])
+        r = ca.vertcat(tw - self._passive(qj) / W, self._accel_regularization(qddj))
+        self.g_fl_cost = Fn("fl_cost", [tw, qj, qddj], [ca.sumsqr(r)], ["tau", "qj", "qddj"], ["cost"])
+        self.r_fl_cost = Fn("fl_residual", [tw, qj, qddj], [r])
 
     def _bounds(self):
         sk, nj = self.sk, self.nj

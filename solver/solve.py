@@ -208,6 +208,9 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop, mu_i
             "ipopt.max_iter": o.max_iter, "ipopt.max_wall_time": o.max_wall_time_s,
             "ipopt.tol": o.tol, "ipopt.constr_viol_tol": o.constr_viol_tol,
             "ipopt.linear_solver": "mumps", "iteration_callback": cb,
+            # METIS fill-reducing ordering: MUMPS's automatic choice made each factorization of the
+            # lifted KKT system (8k rows, paper-normal) ~1 s, 90 % of Ipopt's time; METIS: ~0.1 s
+            "ipopt.mumps_pivot_order": 5,
             # start where the guess is (it is strictly inside the bounds and satisfies the lifting)
             "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6,
             "ipopt.mu_strategy": "adaptive", "ipopt.obj_scaling_factor": o.objective_scale,

@@ -264,7 +264,8 @@ def test_initial_guess_within_bounds_and_lift_is_consistent(tr):
     names = np.array(names)
     assert G.shape == lbg.shape == ubg.shape == names.shape
     assert np.all(np.isfinite(G))
-    for row in ("lift_support", "lift_flight", "takeoff_com_state"):
+    for row in ("lift_support", "lift_flight", "takeoff_com_state", "lift_support_pelvis",
+                "lift_support_dynamics", "lift_flight_pelvis", "lift_flight_dynamics"):
         sel = names == row
         assert sel.any()
         assert np.max(np.abs(G[sel])) < 1e-9, (row, np.max(np.abs(G[sel])))
