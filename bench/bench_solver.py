@@ -69,19 +69,23 @@ def bench_id(model: str, n_calls: int = 2000):
             "pinocchio_us": 1e6 * t_pin}
 
 
-def bench_preset(name: str, repeat: int):
-    from solver.problem import RunningProblem
+def bench_preset(name: str, repeat: int, threads: int = 1):
+    from solver.problem import RunningProblem, SolverOptions
     from solver.solve import solve
 
     runs = []
     for _ in range(repeat):
-        sol = solve(RunningProblem.preset(name))
+        sol = solve(RunningProblem.preset(name, options=SolverOptions(threads=threads)))
         s = sol.data["solver"]
         runs.append((s["build_time_s"], s["solve_time_s"], s["iterations"], s["status"],
-                     sol.data["checks"]["peak_vertical_grf_bw"]))
+                     sol.data["checks"]["peak_vertical_grf_bw"], s["max_constraint_violation"]))
+        print(f"  {name}: build {runs[-1][0]:.1f} s, Ipopt {runs[-1][1]:.1f} s, {runs[-1][2]} iterations, "
+              f"{runs[-1][3]}", flush=True)
     return {"preset": name, "build_s": statistics.median(r[0] for r in runs),
-            "solve_s": statistics.median(r[1] for r in runs), "iterations": [r[2] for r in runs],
-            "status": [r[3] for r in runs], "peak_grf_bw": [round(r[4], 2) for r in runs]}
+            "solve_s": statistics.median(r[1] for r in runs),
+            "total_s": statistics.median(r[0] + r[1] for r in runs), "iterations": [r[2] for r in runs],
+            "status": [r[3] for r in runs], "peak_grf_bw": [round(r[4], 2) for r in runs],
+            "max_violation": max(r[5] for r in runs)}
 
 
 def bench_derivatives(name: str, n_eval: int = 5):
@@ -135,6 +139,8 @@ def main():
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--only-id", action="store_true")
     ap.add_argument("--only-derivatives", action="store_true")
+    ap.add_argument("--only-solves", action="store_true")
+    ap.add_argument("--threads", type=int, default=1, help="SolverOptions.threads (node functions in parallel)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "RESULTS.md"))
     a = ap.parse_args()
     if a.only_derivatives:
@@ -152,32 +158,34 @@ def main():
             print(lines[-1], flush=True)
         _replace_section(a.out, "derivatives", lines)
         return
-    lines = [f"# Benchmark results", "",
-             f"Measured {datetime.datetime.now().isoformat(timespec='minutes')} on {platform.node()} "
-             f"({os.cpu_count()} cores), Python {platform.python_version()}, casadi {ca.__version__}.",
-             f"Command: `{' '.join(['.venv/bin/python', 'bench/bench_solver.py'] + sys.argv[1:])}`", "",
-             "## Inverse dynamics, time per call", "",
-             "| model | DOF | SX instructions | CasADi VM (us) | CasADi jit (us) | jit, mapped (us) | Pinocchio rnea (us) | mapped jit / Pinocchio |",
-             "|---|---|---|---|---|---|---|---|"]
-    for model in ("lower26", "full55"):
-        r = bench_id(model)
-        lines.append(f"| {model} | {r['nq']} | {r['instructions']} | {r['casadi_vm_us']:.1f} | {r['casadi_jit_us']:.1f} "
-                     f"| {r['casadi_jit_mapped_us']:.2f} | {r['pinocchio_us']:.2f} | "
-                     f"{r['casadi_jit_mapped_us'] / r['pinocchio_us']:.2f} |")
-        print(lines[-1], flush=True)
-    lines += ["", "Per-call Python overhead dominates the unmapped CasADi columns; inside the NLP the node "
-              "functions are called through `map`, which the mapped column measures.", ""]
-    if not a.only_id:
-        lines += ["## Solves (median over repeats; build = NLP construction + Ipopt set-up)", "",
-                  "| preset | build (s) | Ipopt solve (s) | iterations | status | peak vertical GRF (BW) |",
-                  "|---|---|---|---|---|---|"]
-        for p in a.presets:
-            r = bench_preset(p, a.repeat)
-            lines.append(f"| {p} | {r['build_s']:.1f} | {r['solve_s']:.1f} | {r['iterations']} | "
-                         f"{', '.join(sorted(set(r['status'])))} | {r['peak_grf_bw']} |")
+    head = (f"Measured {datetime.datetime.now().isoformat(timespec='minutes')} on {platform.node()} "
+            f"({os.cpu_count()} cores), Python {platform.python_version()}, casadi {ca.__version__}, load "
+            f"average at start {os.getloadavg()[0]:.1f}. Command: "
+            f"`{' '.join(['.venv/bin/python', 'bench/bench_solver.py'] + sys.argv[1:])}`")
+    if not a.only_solves:
+        lines = ["## Inverse dynamics, time per call", "", head, "",
+                 "| model | DOF | SX instructions | CasADi VM (us) | CasADi jit (us) | jit, mapped (us) | Pinocchio rnea (us) | mapped jit / Pinocchio |",
+                 "|---|---|---|---|---|---|---|---|"]
+        for model in ("lower26", "full55"):
+            r = bench_id(model)
+            lines.append(f"| {model} | {r['nq']} | {r['instructions']} | {r['casadi_vm_us']:.1f} | {r['casadi_jit_us']:.1f} "
+                         f"| {r['casadi_jit_mapped_us']:.2f} | {r['pinocchio_us']:.2f} | "
+                         f"{r['casadi_jit_mapped_us'] / r['pinocchio_us']:.2f} |")
             print(lines[-1], flush=True)
-    with open(a.out, "w") as f:
-        f.write("\n".join(lines) + "\n")
+        lines += ["", "Per-call Python overhead dominates the unmapped CasADi columns; inside the NLP the node "
+                  "functions are called through `map`, which the mapped column measures."]
+        _replace_section(a.out, "inverse-dynamics", lines)
+    if not a.only_id:
+        lines = [f"## Solves (median of {a.repeat}; build = NLP construction, initial guess and Ipopt set-up)", "",
+                 head, "", "Targets: lower26 < 10 s, full55 < 60 s (build + solve).", "",
+                 "| preset | build (s) | Ipopt (s) | total (s) | iterations | status | max violation | peak vertical GRF (BW) |",
+                 "|---|---|---|---|---|---|---|---|"]
+        for p in a.presets:
+            r = bench_preset(p, a.repeat, a.threads)
+            lines.append(f"| {p} | {r['build_s']:.1f} | {r['solve_s']:.1f} | {r['total_s']:.1f} | {r['iterations']} | "
+                         f"{', '.join(sorted(set(r['status'])))} | {r['max_violation']:.1e} | {r['peak_grf_bw']} |")
+            print(lines[-1], flush=True)
+        _replace_section(a.out, f"solves-threads{a.threads}", lines)
 
 
 if __name__ == "__main__":

@@ -37,7 +37,8 @@ in flight, 20 support nodes)
     band around the rolling contact line (ZMP, eqs. 20/25), |free yaw moment| <= c Fy (ZYM, eqs.
     26-27); at every node, ground clearance of every foot point.
     The NLP adds lifted node variables (q, qd, qdd per node, take-off COM state) with as many linear
-    equalities, which leaves the count above unchanged (see :meth:`Transcription.build`).
+    equalities, and the stages of each node's physics (pelvis motion, joint torques, ground wrench) with
+    as many nonlinear ones, which leaves the count above unchanged (see :meth:`Transcription.build`).
 """
 from __future__ import annotations
 
