@@ -622,6 +622,12 @@ class Transcription:
     def _bounds(self):
         sk, nj = self.sk, self.nj
         lo, hi = sk.lower(), sk.upper()
+        if self.problem.arm_swing and self.problem.model == "full55":
+            # the running arm posture (SolverOptions.running_elbow_flexion_deg)
+            e_lo, e_hi = np.radians(self.problem.options.running_elbow_flexion_deg)
+            for side in ("r", "l"):
+                i = sk.index(f"elbow_flex_{side}")
+                lo[i], hi[i] = max(lo[i], e_lo), min(hi[i], e_hi)
         lbs = np.tile(np.append(lo[6:], ALPHA_BOUNDS[0])[:, None], (1, self.ns))
         ubs = np.tile(np.append(hi[6:], ALPHA_BOUNDS[1])[:, None], (1, self.ns))
         lbf = np.tile(lo[3:][:, None], (1, self.nf))

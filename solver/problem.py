@@ -16,7 +16,7 @@ from __future__ import annotations
 import json
 from typing import Literal, Optional
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from . import gait
 
@@ -30,6 +30,15 @@ PRESETS = {
 
 class SolverOptions(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    @field_validator("running_elbow_flexion_deg")
+    @classmethod
+    def _elbow_range(cls, v):
+        lo, hi = v
+        if not (0.0 <= lo < hi <= 150.0):
+            raise ValueError(f"running_elbow_flexion_deg must be (low, high) with 0 <= low < high <= 150 "
+                             f"(the goniometric elbow range), got {v}")
+        return v
 
     n_samples: int = Field(51, ge=51, le=201, description="uniform samples of the step (both ends); "
                            "every sample is a constraint node")
@@ -81,6 +90,10 @@ class SolverOptions(BaseModel):
                                    "torque cost is O(1e-2) at a running optimum, so unscaled the barrier "
                                    "term dominated it and the exact-Hessian iterates drifted away from "
                                    "active constraints (measured)")
+    running_elbow_flexion_deg: tuple[float, float] = Field(
+        (70.0, 110.0), description="full55 with arm swing: elbow flexion range held while running. The "
+        "torque cost alone folds the arms against the 150 deg goniometric limit (measured on paper-fullbody: "
+        "148-150 deg, the lightest arm to swing); runners carry the elbow near a right angle")
     jit: bool = Field(False, description="compile the per-node functions with the C compiler")
 
 

@@ -1,5 +1,8 @@
-"""The paper's normal-running preset, solved with the default options, converges to a gait that obeys
-physical laws and lies in the range published for human running."""
+"""The paper's lower-body presets (normal running at 2 m/s; 1.8 m/s with a 10.2 kg backpack), solved
+with the default options, converge to gaits that obey physical laws and lie in the range published for
+human running."""
+import functools
+
 import numpy as np
 import pytest
 
@@ -8,34 +11,40 @@ from solver.solve import solve
 from conftest import result_generalized_forces
 
 
-@pytest.fixture(scope="module")
-def normal():
-    sol = solve(RunningProblem.preset("paper-normal"))
+@functools.lru_cache(maxsize=None)
+def _solved(preset):
+    sol = solve(RunningProblem.preset(preset))
     return sol, sol.to_dict()
 
 
+@pytest.fixture(scope="module", params=["paper-normal", "paper-backpack"])
+def solved(request):
+    """Each preset in turn, solved once per session."""
+    return _solved(request.param)
+
+
 @pytest.mark.slow
-def test_paper_normal_converges(normal):
-    sol, d = normal
+def test_preset_converges(solved):
+    sol, d = solved
     assert sol.success and d["solver"]["status"] == "Solve_Succeeded", d["solver"]["status"]
     assert d["solver"]["max_constraint_violation"] <= 1e-6
 
 
 @pytest.mark.slow
-def test_momentum_balance_over_the_step(normal):
+def test_momentum_balance_over_the_step(solved):
     """Periodic step: the vertical impulse of the ground equals body weight x step time, the fore-aft
     impulse vanishes (no net acceleration over a step)."""
-    c = normal[1]["checks"]
+    c = solved[1]["checks"]
     assert abs(c["vertical_impulse_ratio"] - 1) < 1e-3
     assert abs(c["fore_aft_impulse_ratio"]) < 1e-3
 
 
 @pytest.mark.slow
-def test_gait_is_running(normal):
+def test_gait_is_running(solved):
     """A real flight phase; one loaded stance; knee flexed in stance and more in swing; forces and
     torques of the order published for running at ~2 m/s (vertical GRF peak 1.5-3 body weights, e.g.
     Cavanagh & Lafortune 1980, Novacheck 1998; peak joint moments a few N m/kg)."""
-    d = normal[1]
+    d = solved[1]
     g, tr, c = d["gait"], d["trajectory"], d["checks"]
     assert g["flight_time_s"] > 0.05
     right, left = np.array(tr["contact"]["right"]), np.array(tr["contact"]["left"])
@@ -53,10 +62,10 @@ def test_gait_is_running(normal):
 
 
 @pytest.mark.slow
-def test_support_samples_obey_the_urdf_equations_of_motion(normal):
+def test_support_samples_obey_the_urdf_equations_of_motion(solved):
     """Pinocchio on the result's own URDF with the reported GRF and CoP: the global DOFs need no force
     beyond the ground's, and the joint torques are the reported ones."""
-    d = normal[1]
+    d = solved[1]
     W = 9.81 * d["model"]["total_mass_kg"]
     tau = np.array(d["trajectory"]["tau"])
     checked = 0
@@ -69,11 +78,11 @@ def test_support_samples_obey_the_urdf_equations_of_motion(normal):
 
 
 @pytest.mark.slow
-def test_flight_samples_obey_the_urdf_equations_of_motion(normal):
+def test_flight_samples_obey_the_urdf_equations_of_motion(solved):
     """In flight nothing but gravity acts: Pinocchio's generalized forces of the 6 global DOFs vanish at
     every flight sample (translation holds by construction, the rotational equations are imposed at
     every flight sample)."""
-    d = normal[1]
+    d = solved[1]
     W = 9.81 * d["model"]["total_mass_kg"]
     tr = d["trajectory"]
     flight = ~np.array(tr["contact"]["right"]) & ~np.array(tr["contact"]["left"])
@@ -90,10 +99,10 @@ def test_flight_samples_obey_the_urdf_equations_of_motion(normal):
                    "optimum stance knee is crouched (35-74 deg; human running ~20-45 deg) and the swing "
                    "knee peaks only ~4 deg above it (78 deg); without springs the gait goes stiff-legged "
                    "(stance knee < 17 deg, 3.6 BW)")
-def test_knee_angles_in_the_published_human_range(normal):
+def test_knee_angles_in_the_published_human_range():
     """Running at ~2 m/s (Novacheck 1998): stance knee peak flexion about 40-45 deg, swing knee peak
     clearly above it (80-90 deg)."""
-    d = normal[1]
+    d = _solved("paper-normal")[1]
     tr = d["trajectory"]
     right = np.array(tr["contact"]["right"])
     names = d["model"]["dof_names"]
