@@ -407,7 +407,11 @@ def _checks(tr, X, traj) -> dict:
     sup, fl, _ = tr.evaluate(X, t_sup, t_fl)
     F = np.array(sup["grf"])
     imp = np.trapezoid(F, t_sup, axis=1)
-    gc = np.array(sup["g_contact"])[:, :-1]
+    # the contact rules hold at the support nodes but strike (soft landing: the force ramps up from
+    # zero there) and take-off; audit them between the first and the last node where they are imposed
+    first = 1 if tr.problem.options.soft_landing else 0
+    inside = (t_sup >= gr.t_sup[first] - 1e-12) & (t_sup <= gr.t_sup[-2] + 1e-12)
+    gc = np.array(sup["g_contact"])[:, inside]
     rot = np.array(fl["rot_residual"])
     hs = np.array(sup["heights"])
     hf = np.array(fl["heights"])[:, 1:]
