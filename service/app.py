@@ -38,6 +38,14 @@ def start_playback(app: FastAPI, settings: Settings, store: Store):
     return start(app=app, settings=settings, store=store) if start else None
 
 
+def make_executor(settings: Settings, store: Store):
+    """The executor that runs the solves: the local process pool or the Dask cluster (same surface)."""
+    if settings.executor == "dask":
+        from .dask_executor import DaskExecutor
+        return DaskExecutor(settings, store, settings.url)
+    return WorkerPool(settings, store, settings.url)
+
+
 def create_app(settings: Optional[Settings] = None) -> FastAPI:
     settings = settings or Settings()
 
@@ -49,13 +57,14 @@ def create_app(settings: Optional[Settings] = None) -> FastAPI:
             await run_in_threadpool(upgrade, engine)
         store = Store(engine)
         app.state.store = store
-        pool = WorkerPool(settings, store, settings.url) if settings.workers > 0 else None
+        pool = make_executor(settings, store) if settings.workers > 0 else None
         app.state.pool = pool
         if pool:
             pool.start()
         app.state.playback = await run_in_threadpool(start_playback, app, settings, store)
-        log.info("runpredict service: %s, %d worker(s)", engine.url.render_as_string(hide_password=True),
-                 settings.workers)
+        log.info("runpredict service: %s, %s", engine.url.render_as_string(hide_password=True),
+                 f"dask scheduler {settings.scheduler}" if settings.executor == "dask" and pool else
+                 f"{settings.workers} worker(s)")
         try:
             yield
         finally:

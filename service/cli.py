@@ -30,9 +30,21 @@ def add_commands(sub, solve_parser: argparse.ArgumentParser | None = None) -> No
                    help="port of the browser playback server (default 8080, 0: any free port; RUNPREDICT_PLAYBACK_PORT)")
     s.add_argument("--no-playback", dest="playback", action="store_const", const=False,
                    help="do not start the playback server (RUNPREDICT_PLAYBACK=false)")
+    s.add_argument("--executor", choices=["local", "dask"],
+                   help="where solves run: local worker processes (default) or a Dask cluster (RUNPREDICT_EXECUTOR)")
+    s.add_argument("--scheduler", help="with --executor dask: the scheduler address, e.g. tcp://HOST:8786 "
+                   "(RUNPREDICT_SCHEDULER)")
     s.add_argument("--log-level", dest="log_level", default="info",
                    choices=["critical", "error", "warning", "info", "debug"])
     s.set_defaults(func=cmd_serve)
+
+    w = sub.add_parser("worker", help="run a Dask worker for runpredict serve --executor dask (wraps `dask worker` "
+                       "with one thread per process, one OpenBLAS thread, nice 10)")
+    w.add_argument("scheduler", help="the scheduler address, e.g. tcp://HOST:8786")
+    w.add_argument("--nworkers", default="1", help="worker processes (one solve each; 'auto': one per core)")
+    w.add_argument("--nice", type=int, default=10, help="CPU niceness of the worker processes (default 10)")
+    w.add_argument("dask_args", nargs=argparse.REMAINDER, help="further `dask worker` options, after --")
+    w.set_defaults(func=cmd_worker)
 
     db = sub.add_parser("db", help="database maintenance")
     dbs = db.add_subparsers(dest="db_cmd", required=True)
@@ -114,15 +126,41 @@ def cmd_serve(a) -> int:
 
     from .app import create_app
     settings = _settings(a, ("host", "port", "workers", "database_url", "data_dir", "lease_s", "job_wall_time_s",
-                             "job_memory_mb", "shutdown_grace_s", "playback_port", "playback"))
+                             "job_memory_mb", "shutdown_grace_s", "playback_port", "playback", "executor",
+                             "scheduler"))
     logging.basicConfig(level=a.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     config = uvicorn.Config(create_app(settings), host=settings.host, port=settings.port, log_level=a.log_level,
                             timeout_graceful_shutdown=max(1, int(min(5.0, settings.shutdown_grace_s))),
                             access_log=a.log_level == "debug")
-    print(f"runpredict serve: http://{settings.host}:{settings.port} (docs at /docs), {settings.workers} "
-          f"worker(s), database {settings.url.split('://')[0]}", file=sys.stderr, flush=True)
+    where = (f"solves on the Dask cluster at {settings.scheduler}" if settings.executor == "dask"
+             else f"{settings.workers} worker(s)")
+    print(f"runpredict serve: http://{settings.host}:{settings.port} (docs at /docs), {where}, database "
+          f"{settings.url.split('://')[0]}", file=sys.stderr, flush=True)
     uvicorn.Server(config).run()
     return EXIT_OK
+
+
+def cmd_worker(a) -> int:
+    """``dask worker SCHEDULER --nthreads 1 --nworkers N`` in this environment: Ipopt is not thread-safe, so
+    one solve per process; one OpenBLAS thread per process (the cores are the processes')."""
+    import shutil
+    dask = shutil.which("dask", path=os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
+    if dask is None:
+        print("runpredict worker: the `dask` command is not installed (pip install 'dask[distributed]')",
+              file=sys.stderr)
+        return EXIT_FAIL
+    extra = [x for x in a.dask_args if x != "--"]
+    if any(x.startswith("--nthreads") for x in extra):
+        print("runpredict worker: --nthreads is fixed at 1 (Ipopt in parallel threads is not safe)", file=sys.stderr)
+        return EXIT_INVALID
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    try:
+        os.nice(a.nice)
+    except OSError:  # pragma: no cover
+        pass
+    argv = [dask, "worker", a.scheduler, "--nthreads", "1", "--nworkers", str(a.nworkers), *extra]
+    print("runpredict worker: " + " ".join(argv), file=sys.stderr, flush=True)
+    os.execv(dask, argv)
 
 
 def cmd_db_upgrade(a) -> int:

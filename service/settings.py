@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Optional
+from typing import Literal, Optional
 
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 from typing_extensions import Annotated
 
@@ -34,6 +34,10 @@ class Settings(BaseSettings):
     heartbeat_s: Optional[float] = Field(None, gt=0, description="lease renewal period (default lease_s / 5)")
     poll_s: float = Field(0.5, gt=0, le=10, description="how often idle slots look for work and leases are reaped")
     max_attempts: int = Field(3, ge=1, le=20, description="claims that end with a lost worker before the job fails")
+    executor: Literal["local", "dask"] = Field("local", description="where solves run: 'local' (worker "
+                                              "processes of this service) or 'dask' (tasks on a Dask cluster)")
+    scheduler: Optional[str] = Field(None, description="with executor 'dask': the Dask scheduler address, "
+                                     "e.g. tcp://10.0.0.5:8786")
     # per-job limits
     job_wall_time_s: float = Field(3600.0, gt=0, le=86400, description="upper bound of options.max_wall_time_s")
     wall_time_grace_s: float = Field(120.0, ge=0, le=3600, description="hard kill at max_wall_time_s + this "
@@ -67,6 +71,13 @@ class Settings(BaseSettings):
         if isinstance(v, str):
             return tuple(t.strip() for t in v.split(",") if t.strip())
         return tuple(v or ())
+
+    @model_validator(mode="after")
+    def _executor_needs_scheduler(self):
+        if self.executor == "dask" and not self.scheduler:
+            raise ValueError("scheduler: executor 'dask' needs the Dask scheduler address "
+                             "(--scheduler tcp://HOST:8786 or RUNPREDICT_SCHEDULER)")
+        return self
 
     @property
     def url(self) -> str:

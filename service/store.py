@@ -346,6 +346,36 @@ class Store:
                          "state", state)
             return status
 
+    def reattempt(self, job_id: str, token: str, worker: Optional[str] = None,
+                  detail: str = "the executor reran the attempt") -> Optional[str]:
+        """The executor started the claim's solve again under the same token (Dask reran the task after
+        its worker was lost): ``attempts`` + 1 and a ``running`` event saying so; ``failed`` (reason
+        ``worker_lost``) once ``max_attempts`` runs were lost, or ``cancelled`` if a cancel was pending.
+        Fenced by ``token``.  Returns the new status or None."""
+        now = self.now()
+        with write_tx(self.engine) as conn:
+            row = conn.execute(select(Job.attempts, Job.max_attempts, Job.cancel_requested_at)
+                               .where(_fence(job_id, token)).with_for_update()).first()
+            if row is None:
+                return None
+            clear = dict(lease_token=None, lease_expires_at=None, finished_at=now)
+            if row.cancel_requested_at is not None:
+                self._change(conn, _fence(job_id, token), dict(clear, status=CANCELLED), "state",
+                             self._state(CANCELLED))
+                return CANCELLED
+            if row.attempts >= row.max_attempts:
+                err = {"reason": "worker_lost", "detail": f"{detail}; attempt {row.attempts} of {row.max_attempts}",
+                       "attempts": row.attempts}
+                self._change(conn, _fence(job_id, token), dict(clear, status=FAILED, error_json=_dumps(err)),
+                             "state", self._state(FAILED, error=err))
+                return FAILED
+            values = dict(attempts=Job.attempts + 1, started_at=now, progress_json=None)
+            if worker is not None:
+                values["worker"] = worker
+            self._change(conn, _fence(job_id, token), values, "state",
+                         self._state(RUNNING, attempt=row.attempts + 1, worker=worker, rerun=detail))
+            return RUNNING
+
     def reap_expired(self) -> list[tuple[str, str]]:
         """Requeue (or fail) every running job whose lease has expired; any replica may call this."""
         now = self.now()

@@ -40,6 +40,7 @@ import socket
 import sys
 import threading
 import time
+from typing import Optional
 
 from .db import make_engine
 from .models import CANCELLED, FAILED
@@ -103,10 +104,22 @@ class PipeReporter:
 
 
 class Attempt:
-    def __init__(self, spec: dict, store: Store, reporter=None):
+    """One attempt of one job: solve, report progress, stop on a cancel or a lost lease, settle.
+
+    ``reporter`` takes the writes (heartbeat, progress, finish, release; default ``store``); ``check()``
+    answers ``(still_owner, cancel_requested)`` and is polled by the watchdog (default
+    ``store.peek``).  ``hard_exit``: the watchdog's backstop ends the process after settling (a worker
+    process of its own); without it (a task inside a long-lived Dask worker, :mod:`service.dask_executor`)
+    it settles and lets the solver run on to its next check."""
+
+    def __init__(self, spec: dict, store: Optional[Store] = None, reporter=None, *, check=None,
+                 hard_exit: bool = True):
         self.spec, self.store = spec, store
         self.out = reporter or store
         self.job_id, self.token = spec["job_id"], spec["token"]
+        self.check = check or (lambda: store.peek(self.job_id, self.token))
+        self.hard_exit = hard_exit
+        self.backstopped = False
         self.stop = threading.Event()
         self.done = threading.Event()
         self.reason = None
@@ -128,13 +141,13 @@ class Attempt:
         s = self.spec
         last_beat = 0.0
         while not self.done.wait(POLL_S):
-            if os.getppid() != s["parent_pid"]:  # the service is gone: its successor takes over after the lease
-                os._exit(70)
+            if "parent_pid" in s and os.getppid() != s["parent_pid"]:
+                os._exit(70)  # the service is gone: its successor takes over after the lease
             try:
                 if time.monotonic() - last_beat >= s["heartbeat_s"]:
                     self.out.heartbeat(self.job_id, self.token, s["lease_s"])
                     last_beat = time.monotonic()
-                owner, cancel = self.store.peek(self.job_id, self.token)
+                owner, cancel = self.check()
             except Exception as e:  # a database hiccup: keep trying; the lease covers it
                 print(f"runpredict worker {os.getpid()}: heartbeat failed: {e!r}", file=sys.stderr)
                 continue
@@ -142,20 +155,25 @@ class Attempt:
                 self.request_stop("lost")
             elif cancel:
                 self.request_stop("cancel")
-            if self.stop_at is not None and time.monotonic() - self.stop_at > self.stop_grace_s and not self.done.is_set():
+            if (self.stop_at is not None and time.monotonic() - self.stop_at > self.stop_grace_s
+                    and not self.done.is_set() and not self.backstopped):
                 self._backstop()
 
     def _backstop(self) -> None:
-        """The solver did not stop in time: settle the job from here and end the process."""
+        """The solver did not stop in time: settle the job from here (and end the process, if it is ours)."""
+        self.backstopped = True
         try:
-            if self.settled:
+            with self.lock:
+                first, self.settled = not self.settled, True
+            if not first:
                 pass
             elif self.reason == "cancel":
                 self.out.finish(self.job_id, self.token, status=CANCELLED)
             elif self.reason == "shutdown":
                 self.out.release(self.job_id, self.token)
         finally:
-            os._exit(0)
+            if self.hard_exit:
+                os._exit(0)
 
     # ------------------------------------------------------------ solver side
     def on_progress(self, p) -> bool:

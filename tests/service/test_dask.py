@@ -1,0 +1,176 @@
+"""The Dask executor with real components on loopback: a ``dask scheduler`` and two ``dask worker``
+processes (one thread each), PostgreSQL at 127.0.0.1:5432 (a private schema), and two real ``runpredict
+serve --executor dask`` replicas sharing the database's queue.  Solves are tiny real ones (a few seconds,
+mostly the NLP build; they end at their iteration limit: ``failed`` / ``solver`` with a stored result).
+
+Asserted: jobs submitted through both replicas all finish, each exactly once (one stored result and one
+terminal state event per job), also when a Dask worker process is SIGKILLed mid-solve (Dask reruns the
+task; the rerun is the job's second attempt); progress is seen through the API; a running job cancelled
+through the other replica ends ``cancelled`` with no result."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from sqlalchemy import func, select
+
+from service.db import make_engine
+from service.models import JobEvent, Result
+from service.settings import Settings
+
+from svc_fixtures import TERMINAL, Service, pg_url, service_factory, tiny  # noqa: F401
+
+pytestmark = pytest.mark.slow
+
+DASK = str(Path(sys.executable).with_name("dask"))
+REPO = str(Path(__file__).resolve().parents[2])
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Cluster:
+    """A real scheduler and two real workers, each ``dask worker --nthreads 1 --nworkers 1`` (a nanny and
+    its worker process), in their own process groups; the fixture kills the groups."""
+
+    def __init__(self, log_dir: Path):
+        self.port = _free_port()
+        self.address = f"tcp://127.0.0.1:{self.port}"
+        self.log_dir = log_dir
+        self.procs: list[subprocess.Popen] = []
+        self.env = dict(os.environ, OPENBLAS_NUM_THREADS="1",
+                        PYTHONPATH=REPO + (os.pathsep + os.environ["PYTHONPATH"] if os.environ.get("PYTHONPATH") else ""))
+
+    def _start(self, name: str, *args: str) -> subprocess.Popen:
+        log = open(self.log_dir / f"{name}.log", "w")
+        p = subprocess.Popen([DASK, *args], env=self.env, stdout=log, stderr=subprocess.STDOUT, cwd=REPO,
+                             start_new_session=True, preexec_fn=lambda: os.nice(10))
+        self.procs.append(p)
+        return p
+
+    def start(self) -> "Cluster":
+        self._start("scheduler", "scheduler", "--host", "127.0.0.1", "--port", str(self.port), "--no-dashboard")
+        for i in (1, 2):
+            self._start(f"worker{i}", "worker", self.address, "--nthreads", "1", "--nworkers", "1",
+                        "--host", "127.0.0.1", "--no-dashboard", "--name", f"w{i}", "--memory-limit", "0")
+        from distributed import Client
+        with Client(self.address, timeout=60) as c:
+            c.wait_for_workers(2, timeout=60)
+        return self
+
+    def stop(self) -> None:
+        for p in self.procs:
+            try:
+                os.killpg(p.pid, signal.SIGKILL)  # the group: the nanny and the worker process it runs
+            except ProcessLookupError:
+                pass
+            p.wait()
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    c = Cluster(tmp_path_factory.mktemp("dask"))
+    try:
+        yield c.start()
+    finally:
+        c.stop()
+
+
+def replicas(service_factory, url: str, cluster: Cluster, n: int = 2) -> list[Service]:
+    return [service_factory(url, executor="dask", scheduler=cluster.address, lease_s=5).start() for _ in range(n)]
+
+
+def solving_pid(job: dict):
+    """The PID of the Dask worker process running the job's current attempt, once it reports Ipopt progress."""
+    w = job.get("worker") or ""
+    if job["status"] != "running" or not job.get("progress") or job["progress"]["iteration"] < 1 or " " not in w:
+        return None
+    return int(w.split()[0].rsplit(":", 1)[1])
+
+
+def db_facts(db_url: str, job_id: str) -> dict:
+    e = make_engine(db_url)
+    with e.connect() as c:
+        results = c.execute(select(func.count()).select_from(Result).where(Result.job_id == job_id)).scalar_one()
+        states = [json.loads(d) for d in c.execute(select(JobEvent.data_json).where(
+            JobEvent.job_id == job_id, JobEvent.kind == "state").order_by(JobEvent.seq)).scalars()]
+    e.dispose()
+    return {"results": results, "states": states,
+            "terminal_events": sum(1 for s in states if s["status"] in TERMINAL)}
+
+
+def test_dask_executor_needs_a_scheduler_address():
+    with pytest.raises(ValueError, match="scheduler"):
+        Settings(executor="dask", scheduler=None)
+    assert Settings(executor="dask", scheduler="tcp://10.0.0.5:8786").scheduler == "tcp://10.0.0.5:8786"
+
+
+def test_cancel_through_the_other_replica_stops_the_dask_task(cluster, pg_url, service_factory):
+    a, b = replicas(service_factory, pg_url, cluster)
+    job = b.submit(tiny(5000))
+    j = a.wait(job["id"], lambda j: solving_pid(j) is not None, timeout=120, what="Ipopt progress")
+    r = a.client.post(f"/v1/jobs/{job['id']}:cancel")
+    assert r.status_code == 202 and r.json()["cancel_requested"], r.text
+    end = b.wait_terminal(job["id"], timeout=10)  # the API promises 2 s; this bound only guards liveness
+    assert end["status"] == "cancelled" and not end["result_available"]
+    facts = db_facts(pg_url, job["id"])
+    assert facts["results"] == 0 and facts["terminal_events"] == 1
+    assert j["progress"]["iteration"] >= 1
+    # the Dask worker thread was freed: the next job runs to its end
+    nxt = a.submit(tiny(3))
+    assert a.wait_terminal(nxt["id"], timeout=120)["error"]["reason"] == "solver"
+
+
+def test_ten_jobs_two_replicas_a_worker_sigkilled_mid_solve_each_finishes_once(cluster, pg_url, service_factory):
+    a, b = replicas(service_factory, pg_url, cluster)
+    # distinct iteration limits: distinct requests; the first two run long enough to be caught mid-solve
+    jobs = [(a, b)[i % 2].submit(tiny(40 if i < 2 else 4 + i)) for i in range(10)]
+    ids = [j["id"] for j in jobs]
+
+    killed = victim = None
+    t0 = time.monotonic()
+    while killed is None and time.monotonic() - t0 < 120:
+        for job_id in ids[:2]:
+            pid = solving_pid(a.job(job_id))
+            if pid is not None:
+                os.kill(pid, signal.SIGKILL)
+                killed, victim = pid, job_id
+                break
+        time.sleep(0.05)
+    assert killed is not None, "no job was caught mid-solve"
+
+    ends = {}
+    for job_id in ids:
+        ends[job_id] = (a, b)[len(ends) % 2].wait_terminal(job_id, timeout=170)
+    for job_id, end in ends.items():
+        # each ran to its iteration limit: a real, finished solve, whose progress the API showed
+        assert end["status"] == "failed" and end["error"]["reason"] == "solver", end
+        assert end["solver_status"] == "Maximum_Iterations_Exceeded" and end["result_available"]
+        assert end["progress"]["iteration"] == end["request"]["options"]["max_iter"]
+        facts = db_facts(pg_url, job_id)
+        assert facts["results"] == 1 and facts["terminal_events"] == 1, facts
+        assert [s["status"] for s in facts["states"]].count("queued") == 1  # never requeued: one claim each
+        if job_id != victim:
+            assert end["attempts"] == 1, (end, facts)
+    # the killed run: Dask reran the task (same claim), counted as the job's second attempt
+    end = ends[victim]
+    facts = db_facts(pg_url, victim)
+    assert end["attempts"] == 2
+    assert [s["status"] for s in facts["states"]] == ["queued", "running", "running", "failed"]
+    assert "rerun" in facts["states"][2] and f":{killed} " not in facts["states"][2]["worker"]
+    assert f":{killed} " not in end["worker"]
+    progress = [e["data"] for e in a.events(victim) if e["event"] == "progress"]
+    assert progress and progress[-1]["iteration"] == 40
+    # nothing is left running, in the database or on the cluster
+    for s in (a, b):
+        assert s.client.get("/metrics").text.count('runpredict_jobs{status="running"} 0.0') == 1
