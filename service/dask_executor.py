@@ -438,7 +438,7 @@ class DaskExecutor:
                 self.store.heartbeat(c.job_id, c.token, self.settings.lease_s, worker=worker[:128])
             elif msg["run"] != f.run:  # Dask reran the task: its earlier run (worker) was lost
                 st = self.store.reattempt(c.job_id, c.token, worker=worker[:128],
-                                          detail="dask reran the task: the worker of the previous run was lost")
+                                          detail="dask ran the task again: its previous run was lost (its worker died, or the scheduler restarted)")
                 log.warning("job %s: dask reran the task on %s, job now %s", c.job_id, worker, st)
                 if st != "running":
                     self._drop(f, stop=True)
