@@ -41,9 +41,9 @@ def add_commands(sub, solve_parser: argparse.ArgumentParser | None = None) -> No
     w = sub.add_parser("worker", help="run a Dask worker for runpredict serve --executor dask (wraps `dask worker` "
                        "with one thread per process, one OpenBLAS thread, nice 10)")
     w.add_argument("scheduler", help="the scheduler address, e.g. tcp://HOST:8786")
-    w.add_argument("--nworkers", default="1", help="worker processes (one solve each; 'auto': one per core)")
-    w.add_argument("--nice", type=int, default=10, help="CPU niceness of the worker processes (default 10)")
-    w.add_argument("dask_args", nargs=argparse.REMAINDER, help="further `dask worker` options, after --")
+    w.add_argument("options", nargs=argparse.REMAINDER, metavar="...",
+                   help="--nworkers N (worker processes, one solve each; default 1, 'auto': one per core), "
+                        "--nice N (default 10), and any further `dask worker` option")
     w.set_defaults(func=cmd_worker)
 
     db = sub.add_parser("db", help="database maintenance")
@@ -149,16 +149,19 @@ def cmd_worker(a) -> int:
         print("runpredict worker: the `dask` command is not installed (pip install 'dask[distributed]')",
               file=sys.stderr)
         return EXIT_FAIL
-    extra = [x for x in a.dask_args if x != "--"]
+    p = argparse.ArgumentParser(prog="runpredict worker", add_help=False)
+    p.add_argument("--nworkers", default="1")
+    p.add_argument("--nice", type=int, default=10)
+    own, extra = p.parse_known_args([x for x in a.options if x != "--"])
     if any(x.startswith("--nthreads") for x in extra):
         print("runpredict worker: --nthreads is fixed at 1 (Ipopt in parallel threads is not safe)", file=sys.stderr)
         return EXIT_INVALID
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     try:
-        os.nice(a.nice)
+        os.nice(own.nice)
     except OSError:  # pragma: no cover
         pass
-    argv = [dask, "worker", a.scheduler, "--nthreads", "1", "--nworkers", str(a.nworkers), *extra]
+    argv = [dask, "worker", a.scheduler, "--nthreads", "1", "--nworkers", str(own.nworkers), *extra]
     print("runpredict worker: " + " ".join(argv), file=sys.stderr, flush=True)
     os.execv(dask, argv)
 
