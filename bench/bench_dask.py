@@ -188,11 +188,17 @@ def render(res: dict, args) -> str:
              f"processes at the same `RUNPREDICT_WORKER_NICE`).", "",
              f"Jobs: the service tests' tiny real solve (paper-normal, 5/5 control points, 8 support nodes, L-BFGS, "
              f"{args.max_iter} iterations, `reuse_result: false`), all alike.", "",
-             "| Dask workers (`--nthreads 1`) | jobs | wall (s) | jobs / min | median solve_seconds | ratio |",
-             "|---|---|---|---|---|---|",
-             f"| 1 | {b1['n']} | {b1['wall_s']:.1f} | {b1['jobs_per_min']:.2f} | {b1['solve_s']:.2f} | 1 |",
+             "| Dask workers (`--nthreads 1`) | jobs | wall (s) | jobs / min | median solve_seconds | ratio | "
+             "workers busy (jobs × median solve_seconds / (workers × wall)) |",
+             "|---|---|---|---|---|---|---|",
+             f"| 1 | {b1['n']} | {b1['wall_s']:.1f} | {b1['jobs_per_min']:.2f} | {b1['solve_s']:.2f} | 1 | "
+             f"{b1['n'] * b1['solve_s'] / b1['wall_s']:.2f} |",
              f"| 2 | {b2['n']} | {b2['wall_s']:.1f} | {b2['jobs_per_min']:.2f} | {b2['solve_s']:.2f} | "
-             f"{b2['jobs_per_min'] / b1['jobs_per_min']:.2f} |", "",
+             f"{b2['jobs_per_min'] / b1['jobs_per_min']:.2f} | {b2['n'] * b2['solve_s'] / (2 * b2['wall_s']):.2f} |",
+             "",
+             "The ratio is bounded by the CPU the workers get: a solve's own time (`solve_seconds`) grows when "
+             "other processes share the cores; *workers busy* near 1 says the executor kept every worker solving.",
+             "",
              f"Per-job overhead, {args.serial} jobs one at a time (*wait*: POST to claim; *rest*: claim to the "
              "terminal write outside `solve()`: for the local pool a new process and its imports, for Dask the "
              "submission, the scheduler, result transfer; both: the result's terminal write):", "",

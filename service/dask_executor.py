@@ -63,6 +63,7 @@ TICK_S = 0.25                # executor loop period (results, cancels, limits)
 CANCEL_KILL_MARGIN_S = 0.5   # as service.pool: a cancel pending cancel_grace_s + this is settled here
 TASK_POLL_S = 0.5            # the task's Event polling period (two small scheduler RPCs each)
 KEY_PREFIX = "runpredict-"
+RERUN_DETAIL = "dask ran the task again: its previous run was lost (its worker died, or the scheduler restarted)"
 
 
 # ====================================================================== the task (on a Dask worker)
@@ -437,8 +438,7 @@ class DaskExecutor:
                 f.run, f.started = msg["run"], time.monotonic()
                 self.store.heartbeat(c.job_id, c.token, self.settings.lease_s, worker=worker[:128])
             elif msg["run"] != f.run:  # Dask reran the task: its earlier run (worker) was lost
-                st = self.store.reattempt(c.job_id, c.token, worker=worker[:128],
-                                          detail="dask ran the task again: its previous run was lost (its worker died, or the scheduler restarted)")
+                st = self.store.reattempt(c.job_id, c.token, worker=worker[:128], detail=RERUN_DETAIL)
                 log.warning("job %s: dask reran the task on %s, job now %s", c.job_id, worker, st)
                 if st != "running":
                     self._drop(f, stop=True)

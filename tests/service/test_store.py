@@ -93,6 +93,32 @@ def test_lost_worker_requeues_then_fails_after_max_attempts(engine):
     assert store.claim("w", lease_s=30) == []
 
 
+def test_reattempt_counts_reruns_of_one_claim_then_fails_after_max_attempts(engine):
+    """An executor that reruns the same claim (Dask after a lost worker): attempts count, the token stays."""
+    store = Store(engine)
+    (job, other) = submit(store, 2, max_attempts=3)
+    (c,) = store.claim("w", lease_s=30)
+    assert store.reattempt(job.id, "not-the-token", worker="x") is None  # fenced
+    for attempt in (2, 3):
+        assert store.reattempt(job.id, c.token, worker=f"host:{attempt} tcp://w", detail="rerun") == "running"
+        row = store.get(job.id)
+        assert row.status == "running" and row.attempts == attempt and row.lease_token == c.token
+        assert row.worker == f"host:{attempt} tcp://w" and row.progress_json is None
+    assert store.progress(job.id, c.token, {"iteration": 1})  # the same claim still writes
+    assert store.reattempt(job.id, c.token, detail="rerun") == "failed"
+    row = store.get(job.id)
+    assert row.status == "failed" and row.attempts == 3 and '"worker_lost"' in row.error_json
+    assert "attempt 3 of 3" in row.error_json and not store.finish(job.id, c.token, status="succeeded")
+    states = [e.data_json for e in store.events(job.id) if e.kind == "state"]
+    assert [s.split('"status":"')[1].split('"')[0] for s in states] == ["queued", "running", "running", "running",
+                                                                         "failed"]
+    # with a cancel pending, a rerun ends the job cancelled
+    (c2,) = store.claim("w", lease_s=30)
+    assert c2.job_id == other.id
+    store.cancel(other.id)
+    assert store.reattempt(other.id, c2.token) == "cancelled" and store.get(other.id).status == "cancelled"
+
+
 def test_graceful_release_does_not_count_an_attempt(engine):
     store = Store(engine)
     (job,) = submit(store)
