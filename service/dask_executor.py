@@ -150,6 +150,7 @@ class Flight:
     pid: Optional[int] = None
     cancel_seen: Optional[float] = None
     cancel_sent: bool = False
+    lost: bool = False                 # the lease renewal found the claim gone: the loop tells the task
     submitted: float = field(default_factory=time.monotonic)
 
 
@@ -165,7 +166,9 @@ class DaskExecutor:
         self.flights: dict[str, Flight] = {}      # by token
         self.lock = threading.Lock()
         self.stopping = threading.Event()
+        self.closed = threading.Event()
         self.thread: Optional[threading.Thread] = None
+        self.renewer: Optional[threading.Thread] = None
         self.applier: Optional[threading.Thread] = None
         self.inbox: queue.Queue = queue.Queue()
         self.client = None
@@ -176,7 +179,9 @@ class DaskExecutor:
     def start(self) -> None:
         self.thread = threading.Thread(target=self._loop, name="runpredict-dask", daemon=True)
         self.applier = threading.Thread(target=self._apply_loop, name="runpredict-dask-reports", daemon=True)
+        self.renewer = threading.Thread(target=self._renew_loop, name="runpredict-dask-leases", daemon=True)
         self.applier.start()
+        self.renewer.start()
         self.thread.start()
 
     def alive(self) -> bool:
@@ -208,6 +213,7 @@ class DaskExecutor:
             self.store.release(f.claim.job_id, f.claim.token, reason="shutdown")
             self._tell_stop(f)
         self.inbox.put(None)
+        self.closed.set()
         if self.client is not None:
             try:
                 self.client.close(timeout=5)
@@ -231,14 +237,11 @@ class DaskExecutor:
         return self.client
 
     def _loop(self) -> None:
-        last_poll = last_beat = 0.0
+        last_poll = 0.0
         while not self.stopping.is_set():
             try:
                 self._connect()
                 now = time.monotonic()
-                if now - last_beat >= self.settings.heartbeat_period_s:
-                    self._renew_leases()
-                    last_beat = now
                 claim = now - last_poll >= self.settings.poll_s
                 if claim:
                     last_poll = now
@@ -252,10 +255,14 @@ class DaskExecutor:
             self.stopping.wait(TICK_S)
 
     def _step(self, claim: bool) -> None:
+        with self.lock:
+            lost = [f for f in self.flights.values() if f.lost]
+        for f in lost:
+            self._drop(f, stop=True)
         self._check_scheduler()
         self._collect()
         self._enforce_limits()
-        if claim and not self.stopping.is_set():
+        if claim and not self.stopping.is_set() and self.client is not None and self.client.status == "running":
             self._claim()
 
     def _check_scheduler(self) -> None:
@@ -310,13 +317,22 @@ class DaskExecutor:
             self.flights[c.token] = flight
         log.info("job %s attempt %d: dask task %s", c.job_id, c.attempt, flight.key)
 
+    def _renew_loop(self) -> None:
+        """Lease renewals in their own thread, database only: a scheduler that is slow or gone (a client
+        call waiting for it to come back) must not let the leases of our claims expire."""
+        while not self.closed.wait(self.settings.heartbeat_period_s):
+            try:
+                self._renew_leases()
+            except Exception:  # the database is briefly unreachable: the lease covers it
+                log.exception("lease renewal failed")
+
     def _renew_leases(self) -> None:
         with self.lock:
-            live = list(self.flights.values())
+            live = [f for f in self.flights.values() if not f.lost]
         for f in live:
             owner, _ = self.store.heartbeat(f.claim.job_id, f.claim.token, self.settings.lease_s)
             if not owner:  # settled by someone else, or reaped while we could not renew: not ours any more
-                self._drop(f, stop=True)
+                f.lost = True
 
     def _drop(self, f: Flight, stop: bool) -> None:
         with self.lock:

@@ -172,8 +172,8 @@ def test_ten_jobs_two_replicas_a_worker_sigkilled_mid_solve_each_finishes_once(c
     # the killed run: Dask reran the task (same claim), counted as the job's second attempt
     end = ends[victim]
     facts = db_facts(pg_url, victim)
-    assert end["attempts"] == 2
-    assert [s["status"] for s in facts["states"]] == ["queued", "running", "running", "failed"]
+    assert end["attempts"] == 2, facts
+    assert [s["status"] for s in facts["states"]] == ["queued", "running", "running", "failed"], facts
     assert "rerun" in facts["states"][2] and f":{killed} " not in facts["states"][2]["worker"]
     assert f":{killed} " not in end["worker"]
     progress = [e["data"] for e in a.events(victim) if e["event"] == "progress"]
@@ -192,7 +192,8 @@ def test_scheduler_restarted_mid_solve_the_replica_resubmits_and_the_job_finishe
     end = a.wait_terminal(job["id"], timeout=170)
     assert end["status"] == "failed" and end["error"]["reason"] == "solver" and end["progress"]["iteration"] == 41
     facts = db_facts(pg_url, job["id"])
-    assert facts["results"] == 1 and facts["terminal_events"] == 1
+    why = f"{facts}\n{a.log_text()}"
+    assert facts["results"] == 1 and facts["terminal_events"] == 1, why
     # the same claim all along (the replica renewed its lease), run twice
-    assert [s["status"] for s in facts["states"]] == ["queued", "running", "running", "failed"]
-    assert end["attempts"] == 2 and "scheduler restarted" in facts["states"][2]["rerun"]
+    assert [s["status"] for s in facts["states"]] == ["queued", "running", "running", "failed"], why
+    assert end["attempts"] == 2 and "scheduler restarted" in facts["states"][2]["rerun"], why
