@@ -108,6 +108,19 @@ def solving_pid(job: dict):
     return int(w.split()[0].rsplit(":", 1)[1])
 
 
+def wait_cluster_idle(cluster: Cluster, timeout: float = 60) -> None:
+    """Until the scheduler processes no runpredict task (every task that was told to stop has ended)."""
+    from distributed import Client
+    with Client(cluster.address, timeout=30) as c:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < timeout:
+            busy = [k for keys in c.processing().values() for k in keys if str(k).startswith("runpredict-")]
+            if not busy:
+                return
+            time.sleep(0.2)
+    raise AssertionError(f"dask tasks still running: {busy}")
+
+
 def db_facts(db_url: str, job_id: str) -> dict:
     e = make_engine(db_url)
     with e.connect() as c:
@@ -135,7 +148,23 @@ def test_cancel_through_the_other_replica_stops_the_dask_task(cluster, pg_url, s
     assert end["status"] == "cancelled" and not end["result_available"]
     facts = db_facts(pg_url, job["id"])
     assert facts["results"] == 0 and facts["terminal_events"] == 1
-    assert j["progress"]["iteration"] >= 1  # (the next test needs both worker threads: this one was freed)
+    assert j["progress"]["iteration"] >= 1
+    wait_cluster_idle(cluster)  # the task stopped: its worker thread is free
+
+
+def test_hard_wall_time_settles_the_job_and_stops_the_dask_task(cluster, pg_url, service_factory):
+    """Past ``max_wall_time_s + wall_time_grace_s`` (here: inside the NLP build, before Ipopt's own clock
+    runs) the replica settles the job ``failed`` / ``wall_time`` and tells the task to stop; the task stops
+    at the build's next check (the next test needs both worker threads)."""
+    s = service_factory(pg_url, executor="dask", scheduler=cluster.address, lease_s=5,
+                        wall_time_grace_s=0.5).start()
+    job = s.submit(tiny(2000, max_wall_time_s=0.5))
+    end = s.wait_terminal(job["id"], timeout=120)
+    assert end["status"] == "failed" and end["error"]["reason"] == "wall_time", end
+    assert "hard limit" in end["error"]["detail"] and end["attempts"] == 1 and not end["result_available"]
+    facts = db_facts(pg_url, job["id"])
+    assert facts["results"] == 0 and facts["terminal_events"] == 1, facts
+    wait_cluster_idle(cluster)
 
 
 def test_ten_jobs_two_replicas_a_worker_sigkilled_mid_solve_each_finishes_once(cluster, pg_url, service_factory):
