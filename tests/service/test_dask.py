@@ -170,7 +170,7 @@ def test_hard_wall_time_settles_the_job_and_stops_the_dask_task(cluster, pg_url,
 def test_ten_jobs_two_replicas_a_worker_sigkilled_mid_solve_each_finishes_once(cluster, pg_url, service_factory):
     a, b = replicas(service_factory, pg_url, cluster)
     # distinct iteration limits: distinct requests; the first two run long enough to be caught mid-solve
-    jobs = [(a, b)[i % 2].submit(tiny(40 if i < 2 else 4 + i)) for i in range(10)]
+    jobs = [(a, b)[i % 2].submit(tiny(20 if i < 2 else 2 + i)) for i in range(10)]
     ids = [j["id"] for j in jobs]
 
     killed = victim = None
@@ -206,7 +206,7 @@ def test_ten_jobs_two_replicas_a_worker_sigkilled_mid_solve_each_finishes_once(c
     assert "rerun" in facts["states"][2] and f":{killed} " not in facts["states"][2]["worker"]
     assert f":{killed} " not in end["worker"]
     progress = [e["data"] for e in a.events(victim) if e["event"] == "progress"]
-    assert progress and progress[-1]["iteration"] == 40
+    assert progress and progress[-1]["iteration"] == 20
     # nothing is left running, in the database or on the cluster
     for s in (a, b):
         assert s.client.get("/metrics").text.count('runpredict_jobs{status="running"} 0.0') == 1
@@ -215,11 +215,11 @@ def test_ten_jobs_two_replicas_a_worker_sigkilled_mid_solve_each_finishes_once(c
 def test_scheduler_restarted_mid_solve_the_replica_resubmits_and_the_job_finishes_once(cluster, pg_url,
                                                                                       service_factory):
     (a,) = replicas(service_factory, pg_url, cluster, n=1)
-    job = a.submit(tiny(41))
+    job = a.submit(tiny(21))
     a.wait(job["id"], lambda j: solving_pid(j) is not None, timeout=120, what="Ipopt progress")
     cluster.restart()
     end = a.wait_terminal(job["id"], timeout=170)
-    assert end["status"] == "failed" and end["error"]["reason"] == "solver" and end["progress"]["iteration"] == 41
+    assert end["status"] == "failed" and end["error"]["reason"] == "solver" and end["progress"]["iteration"] == 21
     facts = db_facts(pg_url, job["id"])
     why = f"{facts}\n{a.log_text()}"
     assert facts["results"] == 1 and facts["terminal_events"] == 1, why
