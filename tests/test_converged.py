@@ -95,14 +95,17 @@ def test_flight_samples_obey_the_urdf_equations_of_motion(solved):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="known gait-quality gap (issue 2): with the stance springs the "
-                   "optimum stance knee is crouched (35-74 deg; human running ~20-45 deg) and the swing "
-                   "knee peaks only ~4 deg above it (78 deg); without springs the gait goes stiff-legged "
-                   "(stance knee < 17 deg, 3.6 BW)")
-def test_knee_angles_in_the_published_human_range():
+@pytest.mark.parametrize("preset", [
+    pytest.param("paper-normal", marks=pytest.mark.xfail(strict=True, reason=(
+        "known gait-quality gap (issue 2): with the stance springs the optimum stance knee is crouched "
+        "(35-74 deg; human running ~20-45 deg) and the swing knee peaks only ~4 deg above it (78 deg); "
+        "without springs the gait goes stiff-legged (stance knee < 17 deg, 3.6 BW)"))),
+    "paper-backpack",
+])
+def test_knee_angles_in_the_published_human_range(preset):
     """Running at ~2 m/s (Novacheck 1998): stance knee peak flexion about 40-45 deg, swing knee peak
     clearly above it (80-90 deg)."""
-    d = _solved("paper-normal")[1]
+    d = _solved(preset)[1]
     tr = d["trajectory"]
     right = np.array(tr["contact"]["right"])
     names = d["model"]["dof_names"]
