@@ -1,7 +1,8 @@
 """The Dask executor with real components on loopback: a ``dask scheduler`` and two ``dask worker``
 processes (one thread each), PostgreSQL at 127.0.0.1:5432 (a private schema), and two real ``runpredict
 serve --executor dask`` replicas sharing the database's queue.  Solves are tiny real ones (a few seconds,
-mostly the NLP build; they end at their iteration limit: ``failed`` / ``solver`` with a stored result).
+mostly the NLP build; they end at their iteration limit: ``failed`` / ``solver`` with a stored result),
+except in the ten-job test, whose solves converge (``succeeded``).
 
 Asserted: jobs submitted through both replicas all finish, each exactly once (one stored result and one
 terminal state event per job), also when a Dask worker process is SIGKILLed mid-solve (Dask reruns the
@@ -167,10 +168,16 @@ def test_hard_wall_time_settles_the_job_and_stops_the_dask_task(cluster, pg_url,
     wait_cluster_idle(cluster)
 
 
-def test_ten_jobs_two_replicas_a_worker_sigkilled_mid_solve_each_finishes_once(cluster, pg_url, service_factory):
+def converging(max_iter: int) -> dict:
+    return {"preset": "paper-normal", "options": {"max_iter": max_iter, "n_ctrl_support": 5, "n_ctrl_flight": 5,
+                                                  "n_support_nodes": 8, "flight_continuation": False}}
+
+
+def test_ten_jobs_two_replicas_a_worker_sigkilled_mid_solve_each_succeed_once(cluster, pg_url, service_factory):
     a, b = replicas(service_factory, pg_url, cluster)
-    # distinct iteration limits: distinct requests; the first two run long enough to be caught mid-solve
-    jobs = [(a, b)[i % 2].submit(tiny(20 if i < 2 else 2 + i)) for i in range(10)]
+    # real solves that converge (the coarse grid, one stage: ~80 iterations, ~10 s each on an idle core);
+    # distinct iteration limits (never reached) make distinct requests, so none is served from another
+    jobs = [(a, b)[i % 2].submit(converging(400 + i)) for i in range(10)]
     ids = [j["id"] for j in jobs]
 
     killed = victim = None
@@ -189,10 +196,10 @@ def test_ten_jobs_two_replicas_a_worker_sigkilled_mid_solve_each_finishes_once(c
     for job_id in ids:
         ends[job_id] = (a, b)[len(ends) % 2].wait_terminal(job_id, timeout=170)
     for job_id, end in ends.items():
-        # each ran to its iteration limit: a real, finished solve, whose progress the API showed
-        assert end["status"] == "failed" and end["error"]["reason"] == "solver", end
-        assert end["solver_status"] == "Maximum_Iterations_Exceeded" and end["result_available"]
-        assert end["progress"]["iteration"] == end["request"]["options"]["max_iter"]
+        # each converged: a real, finished solve, whose progress the API showed
+        assert end["status"] == "succeeded", end
+        assert end["solver_status"] == "Solve_Succeeded" and end["result_available"]
+        assert 10 <= end["progress"]["iteration"] < end["request"]["options"]["max_iter"]
         facts = db_facts(pg_url, job_id)
         assert facts["results"] == 1 and facts["terminal_events"] == 1, facts
         assert [s["status"] for s in facts["states"]].count("queued") == 1  # never requeued: one claim each
@@ -202,11 +209,11 @@ def test_ten_jobs_two_replicas_a_worker_sigkilled_mid_solve_each_finishes_once(c
     end = ends[victim]
     facts = db_facts(pg_url, victim)
     assert end["attempts"] == 2, facts
-    assert [s["status"] for s in facts["states"]] == ["queued", "running", "running", "failed"], facts
+    assert [s["status"] for s in facts["states"]] == ["queued", "running", "running", "succeeded"], facts
     assert "rerun" in facts["states"][2] and f":{killed} " not in facts["states"][2]["worker"]
     assert f":{killed} " not in end["worker"]
     progress = [e["data"] for e in a.events(victim) if e["event"] == "progress"]
-    assert progress and progress[-1]["iteration"] == 20
+    assert progress and progress[-1]["iteration"] >= 10
     # nothing is left running, in the database or on the cluster
     for s in (a, b):
         assert s.client.get("/metrics").text.count('runpredict_jobs{status="running"} 0.0') == 1
