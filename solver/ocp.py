@@ -440,6 +440,10 @@ class Transcription:
             soft = self.problem.options.soft_landing
             add(scon["g_contact"][:, 1:-1] if soft else scon["g_contact"][:, :-1], 0.0, np.inf, "contact")
             add(sgeo["heights"], 0.0, np.inf, "clearance_support")
+            # the trunk-orientation bounds of the flight splines (solver.anthropometry) hold in support too,
+            # where the pelvis orientation follows from the stance leg
+            lo, hi = sk.lower()[3:6], sk.upper()[3:6]
+            add(qp_s[3:6, :], np.tile(lo, Ks), np.tile(hi, Ks), "pelvis_orientation_support")
             add(fm_s[:3, -1], 0.0, 0.0, "takeoff_zero_grf")
             if soft:  # the force builds up from zero at strike (no impulsive impact, see SolverOptions)
                 add(fm_s[:3, 0], 0.0, 0.0, "strike_zero_grf")
