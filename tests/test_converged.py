@@ -98,8 +98,8 @@ def test_flight_samples_obey_the_urdf_equations_of_motion(solved):
 @pytest.mark.parametrize("preset", [
     pytest.param("paper-normal", marks=pytest.mark.xfail(strict=True, reason=(
         "known gait-quality gap (issue 2): with the stance springs the optimum stance knee is crouched "
-        "(35-74 deg; human running ~20-45 deg) and the swing knee peaks only ~4 deg above it (78 deg); "
-        "without springs the gait goes stiff-legged (stance knee < 17 deg, 3.6 BW)"))),
+        "(36-75 deg; human running ~20-45 deg; the swing knee peaks at 90 deg); without springs the gait "
+        "goes stiff-legged (stance knee < 17 deg, 3.6 BW)"))),
     "paper-backpack",
 ])
 def test_knee_angles_in_the_published_human_range(preset):
