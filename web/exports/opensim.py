@@ -267,9 +267,15 @@ def opensim_files(result: dict) -> dict:
     }
 
 
+ZIP_DATE = (2020, 1, 1, 0, 0, 0)   # fixed member times: the same result gives the same bytes
+
+
 def to_opensim_zip(result: dict) -> bytes:
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
         for name, text in opensim_files(result).items():
-            z.writestr(name, text)
+            info = zipfile.ZipInfo(name, date_time=ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            z.writestr(info, text)
     return buf.getvalue()
