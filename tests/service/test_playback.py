@@ -177,13 +177,58 @@ def screenshot(page, name: str) -> np.ndarray:
     return np.asarray(Image.open(path).convert("RGB")).astype(int)
 
 
-def assert_not_blank(img: np.ndarray, what: str) -> None:
-    """Many colours, and the runner's red (right side) and blue (left side) segments on screen."""
-    assert len(np.unique(img.reshape(-1, 3) // 8, axis=0)) > 60, f"{what}: the screenshot is (nearly) uniform"
+HIDE_ALL_BUT_CANVAS = "body * { visibility: hidden !important; } canvas { visibility: visible !important; }"
+
+
+def scene_image(page, name: str) -> np.ndarray:
+    """A screenshot of the 3D canvas alone: the page's largest canvas, clipped to its box, with every other
+    element (control panel, banner, plots, labels, notifications, playback bar) hidden while it is taken."""
+    from PIL import Image
+    boxes = [b for b in (c.bounding_box() for c in page.locator("canvas").all()) if b]
+    box = max(boxes, key=lambda b: b["width"] * b["height"])
+    style = page.add_style_tag(content=HIDE_ALL_BUT_CANVAS)
+    try:
+        page.wait_for_timeout(100)
+        path = ARTIFACTS / f"{name}.png"
+        page.screenshot(path=str(path), clip=box)
+    finally:
+        style.evaluate("e => e.remove()")
+    return np.asarray(Image.open(path).convert("RGB")).astype(int)
+
+
+def runner_masks(img: np.ndarray) -> dict:
+    """Pixels of the runner's parts by colour (web.playback.motion): right-side segments (214, 84, 70)
+    (and the red GRF arrow), left-side ones (60, 120, 205) (and the blue arrow), the trunk's beige
+    (196, 178, 150), the backpack's green (96, 120, 60).  The grid, shadows and footprints are grey, the
+    CoP trace orange, the ZMP trace purple, the COM path black: none of these."""
     r, g, b = img[..., 0], img[..., 1], img[..., 2]
-    red = np.mean((r > 120) & (r - g > 50) & (r - b > 40))
-    blue = np.mean((b > 110) & (b - r > 50) & (b - g > 15))
-    assert red > 5e-4 and blue > 2e-4, f"{what}: no runner on screen (red {red:.2e}, blue {blue:.2e})"
+    return {"right": (r > 120) & (r - g > 50) & (r - b > 40) & (np.abs(g - b) < 45),
+            "left": (b > 110) & (b - r > 50) & (b - g > 15),
+            "trunk": (r > g) & (g > b) & (r - b > 25) & (r - b < 80) & (g - b > 8),
+            "pack": (g > r + 8) & (g > b + 30) & (g < 170)}
+
+
+def assert_runner_drawn(img: np.ndarray, what: str, pack: bool = True) -> dict:
+    """The runner is in the 3D picture: trunk, right and left segments (and the backpack, drawn beside the
+    trunk: the body is where the backpack is, not left behind)."""
+    m = runner_masks(img)
+    n = {k: int(v.sum()) for k, v in m.items()}
+    assert n["trunk"] > 300 and n["right"] > 200 and n["left"] > 200, f"{what}: no runner in the 3D view {n}"
+    if pack:
+        assert n["pack"] > 80, f"{what}: no backpack in the 3D view {n}"
+        py, px = np.nonzero(m["pack"])
+        ty, tx = np.nonzero(m["trunk"])
+        # the pack sits on the trunk's back: trunk pixels right beside it, at its height
+        near = (np.abs(tx - px.mean()) < 80) & (ty > py.min() - 40) & (ty < py.max() + 40)
+        assert near.sum() > 100, (f"{what}: the body is not where the backpack is (trunk x {tx.mean():.0f}, "
+                                  f"pack x {px.mean():.0f}, {int(near.sum())} trunk pixels beside the pack)")
+    return m
+
+
+def changed_fraction(a: dict, b: dict) -> float:
+    """How much of the limbs' pixels differ between two pictures (0 the same, 1 disjoint)."""
+    la, lb = a["right"] | a["left"], b["right"] | b["left"]
+    return float((la ^ lb).sum() / max((la | lb).sum(), 1))
 
 
 def field(page, label: str) -> str:
@@ -235,7 +280,8 @@ def test_live_playback_of_an_unconverged_job_plays(svc, browser, no_console_erro
     assert field(page, "Phase") == "support right"  # at t = 0
     assert field(page, "Stride").startswith("stride 1/3")
     page.wait_for_timeout(1500)
-    assert_not_blank(screenshot(page, "live-paused"), "live playback")
+    screenshot(page, "live-paused-page")
+    assert_runner_drawn(scene_image(page, "live-paused"), "paused at t = 0")
     assert time_value(page) == 0.0
     page.locator("xpath=//label[normalize-space(.)='Loop']/../../..//input").uncheck()  # no wrap-around here
     page.get_by_role("button", name="Play").click()
@@ -245,8 +291,17 @@ def test_live_playback_of_an_unconverged_job_plays(svc, browser, no_console_erro
     t2 = time_value(page)
     page.get_by_role("button", name="Pause").click()
     assert 0.0 < t1 < t2 < 2.0, (t1, t2)
-    assert_not_blank(screenshot(page, "live-after-play"), "live playback after playing")
+    screenshot(page, "live-after-play-page")
+    # while it plays (looping: a screenshot here takes seconds; each software-rendered frame is 0.3-0.5 s
+    # of motion), the body is drawn with the backpack: a body updated one frame later than the other
+    # nodes trailed them by up to a metre
+    page.locator("xpath=//label[normalize-space(.)='Loop']/../../..//input").check()
+    page.get_by_role("button", name="Play").click()
+    page.wait_for_timeout(1000)
+    assert_runner_drawn(scene_image(page, "live-playing"), "while playing")
+    page.get_by_role("button", name="Pause").click()
     page.wait_for_timeout(1200)  # the software-rendered page shows updates a few frames late
+    assert_runner_drawn(scene_image(page, "live-after-play"), "paused after playing")
     t3 = time_value(page)
     page.wait_for_timeout(800)
     assert time_value(page) == t3  # paused
@@ -257,6 +312,50 @@ def test_live_playback_of_an_unconverged_job_plays(svc, browser, no_console_erro
     page.get_by_role("button", name="frame ▶").click()
     page.wait_for_timeout(1000)
     assert time_value(page) == pytest.approx(round(t3 / dt) * dt, abs=2e-3)
+    page.close()
+
+
+def set_field(page, label: str, value) -> None:
+    box = page.locator(f"xpath=//label[normalize-space(.)='{label}']/../../..//input").last
+    box.fill(str(value))
+    box.press("Enter")
+
+
+def test_paused_at_a_known_time_the_body_is_posed_for_that_time(svc, browser, no_console_errors):
+    """Typed into the time box: the phase shown is the result's contact state at that time, and the body is
+    drawn there (with its backpack, in another pose than at t = 0)."""
+    from web.playback.motion import Motion
+    job = svc.jobs["backpack"]
+    m = Motion(svc.client.get(f"/v1/jobs/{job['id']}/result").json(), n_strides=3)
+    left = m.contact["left"] & ~m.contact["right"]
+    runs = np.flatnonzero(left)
+    assert len(runs) >= 3, "the stride has a left support"
+    i = int(runs[len(runs) // 2])                # mid left support, in the second stride
+    t = round(float(m.T + m.t[i]), 3)
+    assert m.phase(t) == "support left"
+    page = open_playback(browser, svc, "known-time", job["id"])
+    page.locator(".rp-banner").filter(has_text="NOT CONVERGED").wait_for(timeout=30_000)
+    page.wait_for_timeout(1500)
+    at0 = assert_runner_drawn(scene_image(page, "known-time-0"), "at t = 0")
+    set_field(page, "Time (s)", t)
+    for _ in range(40):
+        if field(page, "Phase") == "support left":
+            break
+        page.wait_for_timeout(250)
+    assert field(page, "Phase") == "support left" and time_value(page) == pytest.approx(t, abs=1e-3)
+    assert field(page, "Stride").startswith("stride 2/3")
+    page.wait_for_timeout(1500)
+    at_t = assert_runner_drawn(scene_image(page, "known-time-support-left"), f"paused at t = {t}")
+    assert changed_fraction(at0, at_t) > 0.3
+    # the % of stride scrubber follows the time and moves it, within the same stride
+    assert float(field(page, "Stride (%)")) == pytest.approx(m.percent(t), abs=0.06)
+    set_field(page, "Stride (%)", 25)
+    want = round(m.T + 0.25 * m.T, 3)
+    for _ in range(40):
+        if time_value(page) == pytest.approx(want, abs=2e-3):
+            break
+        page.wait_for_timeout(250)
+    assert time_value(page) == pytest.approx(want, abs=2e-3) and field(page, "Stride").startswith("stride 2/3")
     page.close()
 
 
@@ -272,7 +371,8 @@ def test_second_tab_gets_its_own_scene_and_compare_opens_figure_14(svc, browser,
     assert "/world/ghost" not in scene_nodes(one, "/world")
     assert two.get_by_text("lumbar_extension (compare)").count() >= 1   # both jobs' curves in the plots
     assert two.get_by_text("thoracic_rotation", exact=True).count() >= 1
-    assert_not_blank(screenshot(two, "compare-figure14"), "compare")
+    screenshot(two, "compare-figure14")
+    assert_runner_drawn(scene_image(two, "compare-figure14-scene"), "compare", pack=False)
     one.close()
     # the Figure 14 button does the same from a plain page
     three = open_playback(browser, svc, "tab3", n)
@@ -313,5 +413,9 @@ def test_offline_html_plays_from_a_file_with_no_server(svc, browser, no_console_
         seen.append(float(page.locator("input").first.input_value()))
         page.wait_for_timeout(350)
     assert any(b > a for a, b in zip(seen, seen[1:])), seen   # it plays by itself
-    assert_not_blank(screenshot(page, "offline"), "offline page")
+    screenshot(page, "offline-page")
+    one = assert_runner_drawn(scene_image(page, "offline-1"), "offline page")
+    page.wait_for_timeout(700)
+    two = assert_runner_drawn(scene_image(page, "offline-2"), "offline page, later")
+    assert changed_fraction(one, two) > 0.2, changed_fraction(one, two)  # the body itself moves
     page.close()

@@ -7,13 +7,23 @@ follows" moves backwards under a still camera (the user's own orbit is left alon
 
     /world                    frame
     /world/ground             grid on the x-z plane (y up)
-    /<prefix>/segments        batched ellipsoids, one per anatomical segment (e.g. femur_r)
+    /<prefix>/segments        frame; under it one ellipsoid mesh per anatomical segment
+                              (e.g. /<prefix>/segments/femur_r)
     /<prefix>/backpack        box (only when the model has one)
     /<prefix>/com             COM marker
-    /<prefix>/grf_right, /<prefix>/grf_left      arrows at the CoP (support only), labels in BW
+    /<prefix>/grf_right, /<prefix>/grf_left      frames at the CoP pointing along the force (support
+                              only), each with an ``arrow`` child along its +x; labels in BW
     /<prefix>/footprints, /<prefix>/trace_com, /<prefix>/trace_cop, /<prefix>/trace_zmp
 
 with ``<prefix>`` ``/world/runner`` (the job) or ``/world/ghost`` (the compared job).
+
+Everything that moves is moved by node **poses** (``position`` / ``wxyz``), never by mesh data
+(``batched_positions``, arrow ``points``): viser's client applies poses in the frame in which the
+message batch arrives, but props through a React re-render and effect, i.e. one rendered frame later.
+In software rendering at 2-3 frames per second that frame is 0.3-0.5 s of motion: a batched body
+trailed the backpack, the COM marker and the moving world (camera follow) by up to a metre, and a
+freshly shown GRF arrow was drawn with its old points.  Only an arrow's length (its points, in its own
+frame) is props, so at worst the length is one frame old, never its place or direction.
 """
 from __future__ import annotations
 
@@ -52,6 +62,25 @@ def unit_sphere(n_lon: int = 18, n_lat: int = 10) -> tuple[np.ndarray, np.ndarra
 SPHERE = unit_sphere()
 
 
+def _arrow_points(length: float) -> np.ndarray:
+    """One arrow from the origin along +x (its frame's), ``length`` long: shape (1, 2, 3)."""
+    return np.array([[[0.0, 0.0, 0.0], [length, 0.0, 0.0]]], np.float32)
+
+
+def _wxyz_x_to(v: np.ndarray) -> np.ndarray:
+    """A quaternion (w-x-y-z) turning +x onto the direction of ``v`` (the shortest rotation)."""
+    n = float(np.linalg.norm(v))
+    if n < 1e-12:
+        return np.array([1.0, 0.0, 0.0, 0.0])
+    d = np.asarray(v, float) / n
+    axis = np.cross([1.0, 0.0, 0.0], d)
+    s, c = float(np.linalg.norm(axis)), float(d[0])
+    if s < 1e-12:
+        return np.array([1.0, 0.0, 0.0, 0.0]) if c > 0 else np.array([0.0, 0.0, 1.0, 0.0])
+    half = math.atan2(s, c) / 2
+    return np.concatenate([[math.cos(half)], axis / s * math.sin(half)])
+
+
 RUNNER = "/world/runner"
 GHOST = "/world/ghost"
 
@@ -79,24 +108,28 @@ class RunnerNodes:
         if ghost:
             color = np.tile(np.array(GHOST_COLOR, np.uint8), (len(pos), 1))
         v, f = SPHERE
-        self.body = scene.add_batched_meshes_simple(
-            f"{prefix}/segments", v, f, batched_wxyzs=wxyz, batched_positions=pos, batched_scales=size,
-            batched_colors=color, opacity=0.35 if ghost else None, lod="off", cast_shadow=not ghost)
+        self.body = scene.add_frame(f"{prefix}/segments", show_axes=False)
+        names = [sh.name for sh in motion.shapes if sh.kind == "ellipsoid"]
+        self.parts = [scene.add_mesh_simple(f"{prefix}/segments/{n}", (v * sz).astype(np.float32), f,
+                                            color=tuple(int(c) for c in col), opacity=0.35 if ghost else None,
+                                            position=p_, wxyz=q_, cast_shadow=not ghost)
+                      for n, p_, q_, sz, col in zip(names, pos, wxyz, size, color)]
         self.pack = None
         bp, bw, bs, _ = motion.shape_instances(X, "box")
         if len(bp):
             self.pack = scene.add_box(f"{prefix}/backpack", dimensions=tuple(bs[0]),
                                       color=GHOST_COLOR if ghost else (96, 120, 60), position=bp[0], wxyz=bw[0],
                                       opacity=0.35 if ghost else None)
-        self.grf, self.grf_label, self.com = {}, {}, None
+        self.grf, self.grf_arrow, self.grf_label, self.com = {}, {}, {}, None
         self.decorations = []
         if not ghost:
             self.com = scene.add_icosphere(f"{prefix}/com", radius=0.035, color=(20, 20, 20),
                                            position=motion.com_at(0.0))
             for s, c in zip(SIDES, ((200, 30, 30), (30, 60, 200))):
-                self.grf[s] = scene.add_arrows(f"{prefix}/grf_{s}", points=np.zeros((1, 2, 3)) + [[0, 0, 0], [0, 0.01, 0]],
-                                               colors=c, shaft_radius=0.012, head_radius=0.03, head_length=0.06,
-                                               visible=False)
+                self.grf[s] = scene.add_frame(f"{prefix}/grf_{s}", show_axes=False, visible=False)
+                self.grf_arrow[s] = scene.add_arrows(f"{prefix}/grf_{s}/arrow", points=_arrow_points(0.01),
+                                                     colors=c, shaft_radius=0.012, head_radius=0.03,
+                                                     head_length=0.06)
                 self.grf_label[s] = scene.add_label(f"{prefix}/grf_{s}_label", "", visible=False,
                                                     font_screen_scale=0.8)
             self.add_decorations()
@@ -127,8 +160,8 @@ class RunnerNodes:
             X = X.copy()
             X[:, 0, 3] += dx
         pos, wxyz, _, _ = m.shape_instances(X)
-        self.body.batched_positions = pos
-        self.body.batched_wxyzs = wxyz
+        for h, p_, q_ in zip(self.parts, pos, wxyz):
+            h.position, h.wxyz = p_, q_
         if self.pack is not None:
             bp, bw, _, _ = m.shape_instances(X, "box")
             self.pack.position, self.pack.wxyz = bp[0], bw[0]
@@ -142,13 +175,18 @@ class RunnerNodes:
                 self.grf[s].visible = False
                 self.grf_label[s].visible = False
                 continue
-            self.grf[s].points = np.array([[a[0], a[1]]])
+            v = a[1] - a[0]
+            L = float(np.linalg.norm(v))
+            self.grf[s].position = a[0]
+            self.grf[s].wxyz = _wxyz_x_to(v)
+            self.grf_arrow[s].points = _arrow_points(max(L, 1e-3))
             self.grf[s].visible = True
             self.grf_label[s].text = f"{s} {np.linalg.norm(bw_[s]):.2f} BW"
             self.grf_label[s].position = a[1] + np.array([0.0, 0.05, 0.0])
             self.grf_label[s].visible = True
 
     def remove(self) -> None:
-        for h in [self.body, self.pack, self.com, *self.grf.values(), *self.grf_label.values(), *self.decorations]:
+        for h in [*self.parts, self.body, self.pack, self.com, *self.grf_arrow.values(), *self.grf.values(),
+                  *self.grf_label.values(), *self.decorations]:
             if h is not None:
                 h.remove()

@@ -2,7 +2,8 @@
 ``client.gui``), and its play state.  The server's ticker calls :meth:`Session.tick` ~30 times a second.
 
 Controls (main panel): play/pause, one frame back/forward (one sample of the result), loop, time
-scrubber in seconds with the stride number and % of stride beside it, speed 0.1x-2x, number of strides,
+scrubber in seconds and one in % of stride (linked both ways; the % one stays in the current
+stride), the stride number and % of stride beside them, speed 0.1x-2x, number of strides,
 camera follow, the current phase (support right/left, flight), a job selector, and the job to compare
 (a ghost runner, phase-aligned: at the same % of stride, carried forward at the main runner's speed).
 Plots (a panel docked on the right): joint angles of the chosen joints, their torques, and the ground
@@ -108,6 +109,7 @@ class Session:
             self.play = gui.add_button("Play", icon=None)
             self.frames = gui.add_button_group("Step one frame", ("◀ frame", "frame ▶"))
             self.time = gui.add_slider("Time (s)", min=0.0, max=1.0, step=0.001, initial_value=0.0)
+            self.pct = gui.add_slider("Stride (%)", min=0.0, max=100.0, step=0.1, initial_value=0.0)
             self.where = gui.add_text("Stride", initial_value="-", disabled=True)
             self.phase = gui.add_text("Phase", initial_value="-", disabled=True)
             self.speed = gui.add_slider("Speed (x)", min=0.1, max=2.0, step=0.1, initial_value=1.0)
@@ -119,7 +121,7 @@ class Session:
             self.cmp_dd = gui.add_dropdown("Compare (ghost)", (NONE,), initial_value=NONE)
             self.fig14 = gui.add_button("Figure 14: spine angles, normal vs backpack")
             self.links = gui.add_markdown("")
-        with gui.add_folder("Inputs and solver", expand_by_default=False):
+        with gui.add_folder("Inputs and solver"):
             self.inputs = gui.add_markdown("")
         self.panel = gui.add_panel()
         self.plot_tab = self.panel.add_tab("Plots")
@@ -132,6 +134,7 @@ class Session:
         self.play.on_click(lambda e: self._set_playing(not self.playing))
         self.frames.on_click(lambda e: self._step(-1 if e.target.value.startswith("◀") else 1))
         self.time.on_update(self._user_time)
+        self.pct.on_update(self._user_percent)
         self.n_strides.on_update(lambda e: e.client is not None and self._set_strides(int(self.n_strides.value)))
         self.job_dd.on_update(lambda e: e.client is not None and self._pick_job())
         self.cmp_dd.on_update(lambda e: e.client is not None and self._pick_compare())
@@ -269,6 +272,18 @@ class Session:
             self.t = float(self.time.value)
             self._render(force_plots=True)
 
+    def _user_percent(self, event) -> None:
+        """The % of stride slider: the same stride, that far into it."""
+        if event.client is None:
+            return
+        with self.lock:
+            m = self.motion
+            if m is None:
+                return
+            k = m.locate(self.t)[0]
+            self.t = float(min(k * m.T + float(self.pct.value) / 100.0 * m.T, m.duration))
+            self._render(force_plots=True)
+
     def _set_strides(self, n: int) -> None:
         with self.lock:
             if self.motion is None:
@@ -322,6 +337,7 @@ class Session:
                 frac = tau / m.T if m.T else 0.0
                 self.ghost.set_time(frac * g.T, dx=k * m.D + frac * (m.D - g.D))
             self.time.value = round(t, 3)
+            self.pct.value = round(m.percent(t), 1)
             self.where.value = f"stride {k + 1}/{m.n_strides} · {m.percent(t):5.1f} % · {tau:.3f} s of {m.T:.3f} s"
             self.phase.value = m.phase(t)
             self._follow(m.q_at(t)[m.ix] if self.follow.value else m.st.q[0, m.ix])
