@@ -419,3 +419,40 @@ def test_offline_html_plays_from_a_file_with_no_server(svc, browser, no_console_
     two = assert_runner_drawn(scene_image(page, "offline-2"), "offline page, later")
     assert changed_fraction(one, two) > 0.2, changed_fraction(one, two)  # the body itself moves
     page.close()
+
+
+@pytest.mark.timeout(900)
+def test_converged_job_plays_and_unfinished_jobs_say_so(svc, browser, no_console_errors):
+    """The happy path: a real, converged paper-normal solve (default options) by the service's worker.  While
+    it solves, its page and the page of a job queued behind it say so; the open page turns into the
+    playback when the solve has converged."""
+    solving = svc.submit({"preset": "paper-normal"})
+    queued = svc.submit(tiny())                      # one worker: behind the solve
+    page = open_playback(browser, svc, "converged", solving["id"])
+    first = page.locator(".rp-banner")
+    first.wait_for(timeout=30_000)
+    assert svc.job(solving["id"])["status"] in ("queued", "running")
+    assert ("running: the solve is in progress" in first.inner_text()
+            or "queued: waiting for a solver worker" in first.inner_text()), first.inner_text()
+    screenshot(page, "converged-while-solving")
+    other = open_playback(browser, svc, "queued", queued["id"])
+    other.locator(".rp-banner").filter(has_text="queued").wait_for(timeout=30_000)
+    assert svc.job(queued["id"])["status"] == "queued"
+    screenshot(other, "queued")
+    other.close()
+    done = svc.wait_terminal(solving["id"], timeout=600)
+    assert done["status"] == "succeeded", done       # converged
+    page.locator(".rp-banner").filter(has_text="Converged").wait_for(timeout=60_000)   # the page reloads itself
+    assert "NOT CONVERGED" not in page.locator(".rp-banner").inner_text()
+    page.wait_for_timeout(1500)
+    screenshot(page, "converged-page")
+    assert_runner_drawn(scene_image(page, "converged-paused"), "converged, t = 0", pack=False)
+    assert field(page, "Phase") == "support right"
+    page.get_by_role("button", name="Play").click()
+    page.wait_for_timeout(1500)
+    assert time_value(page) > 0.0
+    page.get_by_role("button", name="Pause").click()
+    page.wait_for_timeout(1500)
+    assert_runner_drawn(scene_image(page, "converged-after-play"), "converged, after play", pack=False)
+    page.close()
+    svc.wait_terminal(queued["id"], timeout=180)
