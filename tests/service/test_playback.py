@@ -12,6 +12,7 @@ import csv
 import io
 import json
 import os
+import re
 import shutil
 import time
 import zipfile
@@ -284,12 +285,15 @@ def test_live_playback_of_an_unconverged_job_plays(svc, browser, no_console_erro
     assert_runner_drawn(scene_image(page, "live-paused"), "paused at t = 0")
     assert time_value(page) == 0.0
     page.locator("xpath=//label[normalize-space(.)='Loop']/../../..//input").uncheck()  # no wrap-around here
+    set_field(page, "Speed (x)", 0.5)  # the 2 s of three strides take 4 s: a busy machine reads t1, t2 before the end
     page.get_by_role("button", name="Play").click()
     page.wait_for_timeout(700)
     t1 = time_value(page)
     page.wait_for_timeout(700)
     t2 = time_value(page)
-    page.get_by_role("button", name="Pause").click()
+    play_pause = page.get_by_role("button", name=re.compile("^(Play|Pause)$"))
+    if play_pause.inner_text() == "Pause":  # (at the end, without loop, it stops by itself)
+        play_pause.click()
     assert 0.0 < t1 < t2 < 2.0, (t1, t2)
     screenshot(page, "live-after-play-page")
     # while it plays (looping: a screenshot here takes seconds; each software-rendered frame is 0.3-0.5 s
