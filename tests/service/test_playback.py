@@ -22,7 +22,9 @@ import httpx
 import numpy as np
 import pytest
 
-from svc_fixtures import Service, _free_port, tiny
+import signal
+
+from svc_fixtures import Service, _free_port, tiny, worker_pid
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
@@ -39,7 +41,8 @@ def svc(tmp_path_factory):
     """The service with playback on, and its jobs: ``normal`` and ``backpack`` (finished, unconverged,
     with results; the backpack one was still queued when first looked at) and ``cancelled`` (no result)."""
     d = tmp_path_factory.mktemp("playback")
-    s = Service(f"sqlite:///{d / 'jobs.db'}", d, playback="true", playback_port=_free_port())
+    s = Service(f"sqlite:///{d / 'jobs.db'}", d, playback="true", playback_port=_free_port(),
+                max_attempts=1)  # a killed worker fails its job at once (test_failed_job_without_result_says_so)
     s.start()
     try:
         normal = s.submit(tiny())
@@ -460,3 +463,21 @@ def test_converged_job_plays_and_unfinished_jobs_say_so(svc, browser, no_console
     assert_runner_drawn(scene_image(page, "converged-after-play"), "converged, after play", pack=False)
     page.close()
     svc.wait_terminal(queued["id"], timeout=180)
+
+
+def test_failed_job_without_result_says_so(svc, browser, no_console_errors):
+    """A job whose worker process dies (killed here, by its pid) fails with reason worker_lost and no
+    result (one attempt in this service): its page says so instead of showing nothing."""
+    job = svc.submit(tiny(5000))
+    j = svc.wait(job["id"], lambda j: j["status"] == "running" and j["worker"] and "/" not in j["worker"],
+                 timeout=120, what="running in a worker process")
+    os.kill(worker_pid(j), signal.SIGKILL)
+    end = svc.wait_terminal(job["id"], timeout=120)
+    assert end["status"] == "failed" and end["error"]["reason"] == "worker_lost" and not end["result_available"], end
+    page = open_playback(browser, svc, "failed", job["id"])
+    banner = page.locator(".rp-banner").filter(has_text="produced no result")
+    banner.wait_for(timeout=30_000)
+    assert "failed (worker_lost" in banner.inner_text()
+    screenshot(page, "failed-no-result")
+    assert "/world" not in scene_nodes(page)  # nothing drawn: no ground, no runner
+    page.close()
