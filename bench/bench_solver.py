@@ -143,10 +143,11 @@ def main():
     ap.add_argument("--threads", type=int, default=1, help="SolverOptions.threads (node functions in parallel)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "RESULTS.md"))
     a = ap.parse_args()
+    head = (f"Measured {datetime.datetime.now().isoformat(timespec='minutes')} on {platform.node()} "
+            f"({os.cpu_count()} cores), Python {platform.python_version()}, casadi {ca.__version__}, load "
+            f"average at start {os.getloadavg()[0]:.1f}. Command: "
+            f"`{' '.join(['.venv/bin/python', 'bench/bench_solver.py'] + sys.argv[1:])}`")
     if a.only_derivatives:
-        head = (f"Measured {datetime.datetime.now().isoformat(timespec='minutes')} on {platform.node()} "
-                f"({os.cpu_count()} cores), casadi {ca.__version__}. Command: "
-                f"`.venv/bin/python bench/bench_solver.py --only-derivatives`")
         lines = ["## NLP derivatives, time per evaluation (initial guess, random multipliers)", "", head, "",
                  "| preset | variables | constraints | build, nodal (s) | Jacobian nodal (s) | Jacobian CasADi auto (s) "
                  "| Hessian nodal (s) | Hessian CasADi auto (s) | Hessian speed-up |", "|---|---|---|---|---|---|---|---|---|"]
@@ -158,10 +159,6 @@ def main():
             print(lines[-1], flush=True)
         _replace_section(a.out, "derivatives", lines)
         return
-    head = (f"Measured {datetime.datetime.now().isoformat(timespec='minutes')} on {platform.node()} "
-            f"({os.cpu_count()} cores), Python {platform.python_version()}, casadi {ca.__version__}, load "
-            f"average at start {os.getloadavg()[0]:.1f}. Command: "
-            f"`{' '.join(['.venv/bin/python', 'bench/bench_solver.py'] + sys.argv[1:])}`")
     if not a.only_solves:
         lines = ["## Inverse dynamics, time per call", "", head, "",
                  "| model | DOF | SX instructions | CasADi VM (us) | CasADi jit (us) | jit, mapped (us) | Pinocchio rnea (us) | mapped jit / Pinocchio |",
