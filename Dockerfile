@@ -6,6 +6,7 @@ COPY pyproject.toml README.md ./
 COPY solver solver
 COPY runpredict runpredict
 COPY service service
+COPY web web
 COPY migrations migrations
 RUN pip install --no-cache-dir . && useradd --create-home --uid 1000 runpredict \
     && mkdir /data && chown runpredict /data
