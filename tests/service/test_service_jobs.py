@@ -114,7 +114,9 @@ def test_cancel_during_the_nlp_build_is_honoured_by_the_solver(service_factory):
     ever started, within the longest build stage of this problem plus polling (the derivative construction,
     ~2.5 s on an idle core), and no process was killed."""
     s = service_factory(cancel_grace_s=60).start()
-    for delay in (0.0, 1.0, 3.0):  # into the imports / the transcription, the derivatives, nlpsol or the guess
+    # into the imports / the transcription, the derivatives, nlpsol or the guess (the whole build of this
+    # problem is ~3-4 s on an idle core, most of it the imports and the guess's fit)
+    for delay in (0.0, 1.0, 2.0):
         job = s.submit(tiny(2000))
         s.wait(job["id"], lambda j: j["status"] == "running" and "/" not in (j["worker"] or "/"),
                what="the worker process")
