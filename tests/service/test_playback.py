@@ -295,8 +295,14 @@ def test_live_playback_of_an_unconverged_job_plays(svc, browser, no_console_erro
     page.wait_for_timeout(700)
     t2 = time_value(page)
     play_pause = page.get_by_role("button", name=re.compile("^(Play|Pause)$"))
-    if play_pause.inner_text() == "Pause":  # (at the end, without loop, it stops by itself)
+    # pause (at the end, without loop, it stops by itself: a click that lands just after that restarts
+    # it, so click until it shows "Play")
+    for _ in range(4):
+        if play_pause.inner_text() == "Play":
+            break
         play_pause.click()
+        page.wait_for_timeout(600)
+    assert play_pause.inner_text() == "Play"
     assert 0.0 < t1 < t2 < 2.0, (t1, t2)
     screenshot(page, "live-after-play-page")
     # while it plays (looping: a screenshot here takes seconds; each software-rendered frame is 0.3-0.5 s
