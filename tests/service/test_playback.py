@@ -321,10 +321,14 @@ def test_live_playback_of_an_unconverged_job_plays(svc, browser, no_console_erro
     dt = float(np.diff(svc.client.get(f"/v1/jobs/{job['id']}/result").json()["stride"]["time_s"][:2])[0])
     page.get_by_role("button", name="◀ frame").click()
     page.wait_for_timeout(1000)
-    assert time_value(page) == pytest.approx(round(t3 / dt) * dt - dt, abs=2e-3)  # one sample back
+    back = time_value(page)
+    # one sample back from the sample nearest the paused time; the page shows that time rounded to 1 ms,
+    # so near a half-sample the nearest sample is either neighbour
+    ks = {round((t3 + e) / dt) for e in (-5e-4, 5e-4)}
+    assert any(abs(back - (k - 1) * dt) <= 2e-3 for k in ks), (t3, back, dt)
     page.get_by_role("button", name="frame ▶").click()
     page.wait_for_timeout(1000)
-    assert time_value(page) == pytest.approx(round(t3 / dt) * dt, abs=2e-3)
+    assert time_value(page) == pytest.approx(back + dt, abs=2e-3)
     page.close()
 
 
