@@ -182,7 +182,7 @@ def main():
             lines.append(f"| {p} | {r['build_s']:.1f} | {r['solve_s']:.1f} | {r['total_s']:.1f} | {r['iterations']} | "
                          f"{', '.join(sorted(set(r['status'])))} | {r['max_violation']:.1e} | {r['peak_grf_bw']} |")
             print(lines[-1], flush=True)
-        _replace_section(a.out, f"solves-threads{a.threads}", lines)
+        _replace_section(a.out, f"solves-{'+'.join(a.presets)}-threads{a.threads}", lines)
 
 
 if __name__ == "__main__":
