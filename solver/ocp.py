@@ -149,6 +149,18 @@ class Transcription:
         Rs, ps = link_poses(self.sk, q)
         return ca.vertcat(*[(ps[l] + ca.mtimes(Rs[l], ca.DM(p)))[1] for l, p in points])
 
+    @property
+    def _arm_swing(self) -> bool:
+        """The paper's full-body case: elbow start constraints and the running elbow range."""
+        return self.problem.arm_swing and self.problem.model == "full55"
+
+    def _contact_point(self, alpha, prm):
+        """World position of the stance foot's rolling contact point: placed at (u_ref, 0, z0) when the
+        sole's arc length is 0, rolled back along the heading psi0 by the arc length s(alpha)."""
+        u_ref, z0, psi0 = prm[0], prm[1], prm[2]
+        s = self.sole.contact(alpha)[2]
+        return ca.vertcat(u_ref, 0, z0) + ca.mtimes(_ry(psi0), ca.vertcat(-s, 0, 0))
+
     def _contact_rules(self, Fh, Mh, alpha, prm):
         """Support-phase inequalities (all >= 0) of the stance foot's ground wrench ``Fh`` (body weights)
         and moment ``Mh`` about the world origin (body weights x m): normal force >= F_MIN_BW, friction
@@ -159,9 +171,8 @@ class Transcription:
         the multiplied CoP/yaw forms, (bound * Fy - moment) >= 0, are then non-degenerate (as Fy -> 0
         they would all become active with vanishing gradients and unload the leg)."""
         o = self.problem.options
-        u_ref, z0, psi0 = prm[0], prm[1], prm[2]
-        s = self.sole.contact(alpha)[2]
-        contact_w = ca.vertcat(u_ref, 0, z0) + ca.mtimes(_ry(psi0), ca.vertcat(-s, 0, 0))
+        psi0 = prm[2]
+        contact_w = self._contact_point(alpha, prm)
         ch = ca.vertcat(contact_w[0], contact_w[2])
         pF = ca.vertcat(Mh[2] - ch[0] * Fh[1], -Mh[0] - ch[1] * Fh[1])   # (CoP - contact) * Fy
         e_h = ca.vertcat(ca.cos(psi0), -ca.sin(psi0))
@@ -182,12 +193,12 @@ class Transcription:
         qj, qdj, qddj = ca.SX.sym("qj", nj), ca.SX.sym("qdj", nj), ca.SX.sym("qddj", nj)
         a3 = ca.SX.sym("alpha", 3)
         prm = ca.SX.sym("prm", 3)
-        alpha, u_ref, z0, psi0 = a3[0], prm[0], prm[1], prm[2]
+        alpha, psi0 = a3[0], prm[2]
 
         # ---- support: pelvis pose from the rolling stance foot and the inverted stance-leg chain
-        cx, cy, s = self.sole.contact(alpha)
+        cx, cy, _ = self.sole.contact(alpha)
         Rf = ca.mtimes(_ry(psi0), _rz(alpha))
-        contact_w = ca.vertcat(u_ref, 0, z0) + ca.mtimes(_ry(psi0), ca.vertcat(-s, 0, 0))
+        contact_w = self._contact_point(alpha, prm)
         p_f = contact_w - ca.mtimes(Rf, ca.vertcat(cx, cy, 0))
         X_w_seg = ca.vertcat(ca.horzcat(Rf, p_f), ca.DM([[0, 0, 0, 1]]))
         E = self.foot_r.X_link_seg
@@ -209,9 +220,11 @@ class Transcription:
         qdd = ca.vertcat(qdd_pel, qddj)
         tau, F, M = inverse_dynamics(sk, q, qd, qdd, contact_link=self.foot_r.link)
         g_contact = self._contact_rules(F / W, M / W, alpha, prm)
+        # ground-clearance points: in support the swing foot's and the stance foot's toe tip, in flight both feet
         pts_l = self._foot_points(self.foot_l)
-        pts_r_toe = self._foot_points(self.foot_r)[-1:]
-        heights = self._heights(q, pts_l + pts_r_toe)
+        self.points_sup = pts_l + self._foot_points(self.foot_r)[-1:]
+        self.points_fl = self._foot_points(self.foot_r) + pts_l
+        heights = self._heights(q, self.points_sup)
         com = center_of_mass(sk, q)
         com_d, _ = time_derivatives(com, ca.vertcat(x, prm), ca.vertcat(xd, ca.DM.zeros(3)),
                                     ca.vertcat(xdd, ca.DM.zeros(3)))
@@ -241,7 +254,7 @@ class Transcription:
         pdd = g - off_dd
         qf, qdf, qddf = ca.vertcat(p, th, qj), ca.vertcat(pd, thd, qdj), ca.vertcat(pdd, thdd, qddj)
         tau_f, F_f, M_f = inverse_dynamics(sk, qf, qdf, qddf)
-        heights_f = self._heights(qf, self._foot_points(self.foot_r) + pts_l)
+        heights_f = self._heights(qf, self.points_fl)
         self.f_fl = ca.Function(
             "flight_node", [th, thd, thdd, qj, qdj, qddj, c_to, v_to, tt],
             [qf, qdf, qddf, tau_f[6:], tau_f[3:6] / W, heights_f, F_f, M_f],
@@ -356,17 +369,10 @@ class Transcription:
         rs, rf = self._n_dyn_rows()
         Ks, Kf = len(gr.t_sup), len(gr.t_fl)
         X = ca.MX.sym("X", nd + a + b + c + d_ + e_)
-        Ps, Pf, prm = self.unpack(X[:nd])
-        o1 = nd
-        Zs = ca.reshape(X[o1:o1 + a], 3 * nj + 3, Ks)
-        o1 += a
-        Zf = ca.reshape(X[o1:o1 + b], 9 + 3 * nj, Kf)
-        o1 += b
-        cv = X[o1:o1 + c]
-        o1 += c
-        Ys = ca.reshape(X[o1:o1 + d_], rs, Ks)
-        o1 += d_
-        Yf = ca.reshape(X[o1:o1 + e_], rf, Kf)
+        Xd, Zs, Zf, cv, Ys, Yf = ca.vertsplit(X, np.cumsum([0, nd, a, b, c, d_, e_]).tolist())
+        Ps, Pf, prm = self.unpack(Xd)
+        Zs, Zf = ca.reshape(Zs, 3 * nj + 3, Ks), ca.reshape(Zf, 9 + 3 * nj, Kf)
+        Ys, Yf = ca.reshape(Ys, rs, Ks), ca.reshape(Yf, rf, Kf)
         S, Fv = self.phase_values(Ps, Pf)
         lbg, ubg, names = [], [], []
 
@@ -591,12 +597,10 @@ class Transcription:
         fm = ca.SX.sym("fm", 6)
         self.g_sup_con = Fn("sup_con", [fm, a3, prm], [self._contact_rules(fm[:3], fm[3:], a3[0], prm)],
                             ["fm", "alpha", "prm"], ["g_contact"])
-        pts_l = self._foot_points(self.foot_l)
-        pts_r_toe = self._foot_points(self.foot_r)[-1:]
         com = center_of_mass(sk, q)
         geo_names = ["heights", "com", "com_d"]
-        geo = [self._heights(q, pts_l + pts_r_toe), com, ca.mtimes(ca.jacobian(com, q), qd)]
-        if self.problem.arm_swing and self.problem.model == "full55":
+        geo = [self._heights(q, self.points_sup), com, ca.mtimes(ca.jacobian(com, q), qd)]
+        if self._arm_swing:
             geo_names.append("elbows")
             geo.append(self._elbows(q))
         self.g_sup_geo = Fn("sup_geo", [qp, qdp, qj, qdj], geo, ["q_pel", "qd_pel", "qj", "qdj"], geo_names)
@@ -617,7 +621,7 @@ class Transcription:
         tau_f = inverse_dynamics(sk, qf, qdf, qddf)[0]
         self.g_fl_dyn = Fn("fl_dyn", [p, pd, pdd, th, thd, thdd, qj, qdj, qddj], [tau_f[6:] / W, tau_f[3:6] / W],
                            ["p", "pd", "pdd", "th", "thd", "thdd", "qj", "qdj", "qddj"], ["tau", "rot_residual"])
-        self.g_fl_geo = Fn("fl_geo", [p, th, qj], [self._heights(qf, self._foot_points(self.foot_r) + pts_l)],
+        self.g_fl_geo = Fn("fl_geo", [p, th, qj], [self._heights(qf, self.points_fl)],
                            ["p", "th", "qj"], ["heights"])
         r = ca.vertcat(tw - self._passive(qj) / W, self._accel_regularization(qddj))
         self.g_fl_cost = Fn("fl_cost", [tw, qj, qddj], [ca.sumsqr(r)], ["tau", "qj", "qddj"], ["cost"])
@@ -626,7 +630,7 @@ class Transcription:
     def _bounds(self):
         sk, nj = self.sk, self.nj
         lo, hi = sk.lower(), sk.upper()
-        if self.problem.arm_swing and self.problem.model == "full55":
+        if self._arm_swing:
             # the running arm posture (SolverOptions.running_elbow_flexion_deg)
             e_lo, e_hi = np.radians(self.problem.options.running_elbow_flexion_deg)
             for side in ("r", "l"):

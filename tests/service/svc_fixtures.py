@@ -69,10 +69,18 @@ TERMINAL = {"succeeded", "failed", "cancelled"}
 # phase, 8 support nodes), L-BFGS, a few iterations: seconds, mostly the NLP build.  The tolerances are
 # set out of reach (with looser ones the path may converge, depending on the
 # options), so it ends at the iteration limit, i.e. the job fails with reason "solver".
+COARSE = {"n_ctrl_support": 5, "n_ctrl_flight": 5, "n_support_nodes": 8}   # the coarsest admitted grid
+
+
 def tiny(max_iter: int = 3, **options) -> dict:
-    return {"preset": "paper-normal", "options": {"max_iter": max_iter, "hessian": "limited-memory",
-                                                  "n_ctrl_support": 5, "n_ctrl_flight": 5, "n_support_nodes": 8,
+    return {"preset": "paper-normal", "options": {"max_iter": max_iter, "hessian": "limited-memory", **COARSE,
                                                   "tol": 1e-10, "constr_viol_tol": 1e-10, **options}}
+
+
+def converging(max_iter: int) -> dict:
+    """A real solve on the same grid that converges: the default (exact-Hessian) options, one stage
+    (~80 iterations, ~10 s on an idle core); ``max_iter`` (never reached) makes distinct requests."""
+    return {"preset": "paper-normal", "options": {"max_iter": max_iter, **COARSE, "flight_continuation": False}}
 
 
 def _free_port() -> int:

@@ -26,7 +26,7 @@ from service.db import make_engine
 from service.models import JobEvent, Result
 from service.settings import Settings
 
-from svc_fixtures import TERMINAL, Service, pg_url, service_factory, tiny  # noqa: F401
+from svc_fixtures import TERMINAL, Service, converging, pg_url, service_factory, tiny  # noqa: F401
 
 pytestmark = pytest.mark.slow
 
@@ -166,11 +166,6 @@ def test_hard_wall_time_settles_the_job_and_stops_the_dask_task(cluster, pg_url,
     facts = db_facts(pg_url, job["id"])
     assert facts["results"] == 0 and facts["terminal_events"] == 1, facts
     wait_cluster_idle(cluster)
-
-
-def converging(max_iter: int) -> dict:
-    return {"preset": "paper-normal", "options": {"max_iter": max_iter, "n_ctrl_support": 5, "n_ctrl_flight": 5,
-                                                  "n_support_nodes": 8, "flight_continuation": False}}
 
 
 def test_ten_jobs_two_replicas_a_worker_sigkilled_mid_solve_each_succeed_once(cluster, pg_url, service_factory):
