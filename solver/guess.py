@@ -22,6 +22,7 @@ from typing import Callable, Iterator, Optional
 
 import casadi as ca
 import numpy as np
+from scipy import sparse as _sparse
 from scipy.optimize import least_squares
 
 G = 9.81
@@ -54,6 +55,13 @@ def _check_stop() -> None:
         raise Stopped
 
 
+def _csc(m: ca.DM):
+    """A CasADi sparse matrix as a SciPy CSC matrix."""
+    sp = m.sparsity()
+    return _sparse.csc_matrix((np.array(m.nonzeros()), np.array(sp.row()), np.array(sp.colind())),
+                              shape=(m.size1(), m.size2()))
+
+
 def vertical_profile(t, t_s, t_f):
     """Vertical COM displacement, velocity and acceleration (m, m/s, m/s^2) in support, from strike."""
     T = t_s + t_f
@@ -80,14 +88,18 @@ def fit_support(tr, Ps0: np.ndarray, prm0: np.ndarray, max_nfev: int = 25):
                 "thoracic_extension", "elbow_flex", "shoulder_flex")
     names = list(tr.sk.dof_names[6:]) + ["alpha"]
     prior_sd = np.array([0.15 if n.startswith(sagittal) or n == "alpha" else 0.03 for n in names])
-    X = ca.SX.sym("X", n_ps + 2)                  # Ps, u_ref, pelvis height offset (SX: a small, fast fit)
+    # the residual is linear in X and in the stance-leg kinematics' outputs y_k at the nodes, whose inputs
+    # u_k are linear in X: r = A_x X + A_y y(u) + r_0, dr/dX = A_x + A_y blockdiag(dy_k/du_k) P, with
+    # dy_k/du_k from the node Jacobian the NLP uses (compiled when cached: solver.compiled)
+    X = ca.MX.sym("X", n_ps + 2)
     Ps = ca.reshape(X[:n_ps], Ps0.shape[0], Ps0.shape[1])
     prm = ca.vertcat(X[n_ps], prm0[1], prm0[2])
     S, _ = tr.phase_values(Ps, ca.DM.zeros(3 + nj, tr.nf))
-    # the pelvis motion only (the stance-leg kinematics, not the inverse dynamics)
-    out = tr.g_sup_kin.map(Ks)(S[0][:nj, :], S[1][:nj, :], S[2][:nj, :],
-                               ca.vertcat(S[0][nj, :], S[1][nj, :], S[2][nj, :]), ca.repmat(prm, 1, Ks))
-    q, qd, qdd = out[0], out[1], ca.vertcat(out[2], S[2][:nj, :])
+    U = ca.vertcat(S[0][:nj, :], S[1][:nj, :], S[2][:nj, :], S[0][nj, :], S[1][nj, :], S[2][nj, :],
+                   ca.repmat(prm, 1, Ks))
+    sizes = [tr.g_sup_kin.size_in(i)[0] for i in range(tr.g_sup_kin.n_in())]
+    Y = ca.MX.sym("Y", 18, Ks)                    # pelvis q, qd, qdd at the nodes
+    q, qd, qdd = Y[0:6, :], Y[6:12, :], ca.vertcat(Y[12:18, :], S[2][:nj, :])
     res = [
         (q[0, :] - ca.DM(v * t).T) / 0.01,
         (q[1, :] - X[n_ps + 1] - ca.DM(y).T) / 0.01,
@@ -102,24 +114,48 @@ def fit_support(tr, Ps0: np.ndarray, prm0: np.ndarray, max_nfev: int = 25):
         (X[:n_ps] - Ps0.ravel(order="F")) / ca.DM(np.tile(prior_sd, Ps0.shape[1])),
     ]
     r = ca.vertcat(*[ca.vec(e) for e in res])
-    Fr = ca.Function("guess_fit", [X], [r])
-    Fj = ca.Function("guess_fit_jac", [X], [ca.jacobian(r, X)])
+    Yv = ca.vec(Y)
+    lin = ca.Function("lin", [X, Yv], [ca.jacobian(r, X), ca.jacobian(r, Yv), ca.jacobian(ca.vec(U), X)])
+    z = ca.DM.zeros(X.numel())
+    A_x, A_y, P = (ca.sparsify(m) for m in lin(z, ca.DM.zeros(Yv.numel())))
+    r0 = np.array(ca.Function("r0", [X, Yv], [r])(z, 0)).ravel()
+    u0 = np.array(ca.Function("u0", [X], [ca.vec(U)])(z)).ravel()
+    Ax, Ay, Pm = (_csc(m) for m in (A_x, A_y, P))
+    f_y = tr.g_sup_kin.map(Ks)
+    f_j = tr.node_jacobian("sup_kin").map(Ks)
+    nu = sum(sizes)
+
+    def inputs(x):
+        Um = (Pm @ x + u0).reshape(nu, Ks, order="F")
+        split = np.cumsum([0] + sizes)
+        return [Um[split[i]:split[i + 1], :] for i in range(len(sizes))]
+
+    def Fr(x):
+        yk = f_y(*inputs(x))
+        yv = np.vstack([np.array(a) for a in yk]).ravel(order="F")
+        return Ax @ x + Ay @ yv + r0
+
+    def Fj(x):
+        Jk = np.array(f_j(*inputs(x)))            # (18, nu * Ks)
+        BD = _sparse.block_diag([Jk[:, k * nu:(k + 1) * nu] for k in range(Ks)], format="csc")
+        return (Ax + Ay @ BD @ Pm).toarray()
+
     lbx, ubx = tr._bounds()
     a = n_ps
     lb = np.concatenate([lbx[:a], [lbx[-3]], [-1.0]])
     ub = np.concatenate([ubx[:a], [ubx[-3]], [2.0]])
     x0 = np.concatenate([Ps0.ravel(order="F"), [prm0[0]], [0.0]])
-    qy = np.array(ca.Function("qy", [X], [q[1, :]])(x0)).ravel()
+    qy = np.array(f_y(*inputs(x0))[0])[1, :]
     x0[-1] = float(np.mean(qy - y))
     x0 = np.clip(x0, lb + 1e-9, ub - 1e-9)
 
     def fun(x):
         _check_stop()
-        return np.array(Fr(x)).ravel()
+        return Fr(x)
 
     def jac(x):
         _check_stop()
-        return np.array(Fj(x))
+        return Fj(x)
 
     _check_stop()
 

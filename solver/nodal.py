@@ -27,7 +27,7 @@ from typing import Callable, Sequence
 import casadi as ca
 import numpy as np
 
-__all__ = ["NodeGroup", "build_nodal"]
+__all__ = ["NodeGroup", "build_nodal", "derivative_functions"]
 
 
 @dataclass
@@ -57,28 +57,48 @@ def _blockdiag(M, ncol):
     return ca.diagcat(*ca.horzsplit(M, ncol))
 
 
+def derivative_functions(gr: NodeGroup) -> tuple[ca.Function, ca.Function, ca.Function]:
+    """The group's node function with its outputs stacked (``<name>_y``), its Jacobian with respect to
+    the variable inputs (``<name>_jac``) and the Hessian of ``mu^T y`` with respect to them
+    (``<name>_hess``, the multipliers ``mu`` an extra last input): SX Functions of one node."""
+    fn = gr.fn
+    u = fn.sx_in()
+    y = ca.vertcat(*[ca.vec(o) for o in fn.call(u)])
+    uvar = ca.vertcat(*[ca.vec(v) for v in u[:gr.n_var]])
+    mu = ca.SX.sym("mu", y.numel())
+    return (ca.Function(f"{gr.name}_y", u, [y]),
+            ca.Function(f"{gr.name}_jac", u, [ca.jacobian(y, uvar)]),
+            ca.Function(f"{gr.name}_hess", [*u, mu], [ca.hessian(ca.dot(mu, y), uvar)[0]]))
+
+
 def build_nodal(x: ca.MX, groups: Sequence[NodeGroup],
-                assemble: Callable[[ca.MX, list], tuple], parallel: tuple = ("serial",)):
+                assemble: Callable[[ca.MX, list], tuple], parallel: tuple = ("serial",),
+                compiled: dict | None = None):
     """Returns ``(nlp, options)`` for ``ca.nlpsol``: ``nlp = {x, f, g}`` and the options
     ``grad_f``, ``jac_g``, ``hess_lag`` computed node by node.
 
     ``assemble(x, outputs)`` gets, per group, a dict output-name -> (n x K) symbol and returns
-    ``(f, g)``, both linear in x and in the outputs (checked)."""
+    ``(f, g)``, both linear in x and in the outputs (checked).  ``compiled`` (name -> Function, e.g.
+    :func:`solver.compiled.load`) gives a group's ``<name>_jac`` and ``<name>_hess`` (both, or they are
+    not used): that group is then not differentiated symbolically at all."""
+    compiled = compiled or {}
     node = []
     for gr in groups:
         fn = gr.fn
+        # the node function itself stays in the virtual machine (CasADi differentiates it through the
+        # NLP expression, e.g. for the bound multipliers after a solve); its derivatives may be compiled
+        if f"{gr.name}_jac" in compiled and f"{gr.name}_hess" in compiled:
+            u_ = fn.sx_in()
+            F = ca.Function(f"{gr.name}_y", u_, [ca.vertcat(*[ca.vec(o) for o in fn.call(u_)])])
+            FJ, FH = compiled[f"{gr.name}_jac"], compiled[f"{gr.name}_hess"]
+        else:
+            F, FJ, FH = derivative_functions(gr)
         u = fn.sx_in()
-        outs = fn.call(u)
-        y = ca.vertcat(*[ca.vec(o) for o in outs])
-        uvar = ca.vertcat(*[ca.vec(v) for v in u[:gr.n_var]])
-        mu = ca.SX.sym("mu", y.numel())
-        nu = uvar.numel()
-        F = ca.Function(f"{gr.name}_y", u, [y])
-        FJ = ca.Function(f"{gr.name}_jac", u, [ca.jacobian(y, uvar)])
-        FH = ca.Function(f"{gr.name}_hess", [*u, mu], [ca.hessian(ca.dot(mu, y), uvar)[0]])
+        nu = sum(fn.size_in(i)[0] * fn.size_in(i)[1] for i in range(gr.n_var))
+        ny = sum(fn.size_out(i)[0] * fn.size_out(i)[1] for i in range(fn.n_out()))
         Uvar = ca.vertcat(*gr.args[:gr.n_var])
         P = _constant(ca.jacobian(ca.vec(Uvar), x), [x], f"input map of {gr.name}")
-        Ysym = ca.MX.sym(f"Y_{gr.name}", y.numel(), gr.K)
+        Ysym = ca.MX.sym(f"Y_{gr.name}", ny, gr.K)
         names, rows, r = fn.name_out(), {}, 0
         for i, nm in enumerate(names):
             n = fn.size_out(i)[0] * fn.size_out(i)[1]
@@ -86,6 +106,7 @@ def build_nodal(x: ca.MX, groups: Sequence[NodeGroup],
             r += n
         FGN = None
         if gr.residual is not None:
+            uvar = ca.vertcat(*[ca.vec(v) for v in u[:gr.n_var]])
             Jr = ca.jacobian(gr.residual.call(u)[0], uvar)
             FGN = ca.Function(f"{gr.name}_gn", u, [2 * ca.mtimes(Jr.T, Jr)])
             off = 0
@@ -93,7 +114,7 @@ def build_nodal(x: ca.MX, groups: Sequence[NodeGroup],
                 if nm == "cost":
                     break
                 off += fn.size_out(i)[0] * fn.size_out(i)[1]
-        node.append(dict(gr=gr, F=F, FJ=FJ, FH=FH, FGN=FGN, P=ca.sparsify(P), nu=nu, ny=y.numel(), Ysym=Ysym,
+        node.append(dict(gr=gr, F=F, FJ=FJ, FH=FH, FGN=FGN, P=ca.sparsify(P), nu=nu, ny=ny, Ysym=Ysym,
                          rows=rows, cost_row=off if FGN is not None else None))
 
     f_lin, g_lin = assemble(x, [nd["rows"] for nd in node])

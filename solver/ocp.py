@@ -48,13 +48,13 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from . import bspline
+from . import bspline, compiled
 from .contact import ALPHA_REF, Sole
 from .dynamics import center_of_mass, chain_transform, inverse_dynamics, link_poses, time_derivatives
 from .anthropometry import HIP_JOINT_HALF_SPACING_FRAC as A_HIP
 from .model import GRAVITY, Skeleton, build_skeleton
 from .guess import fit_support
-from .nodal import NodeGroup, build_nodal
+from .nodal import NodeGroup, build_nodal, derivative_functions
 from .problem import RunningProblem
 
 ALPHA_BOUNDS = (-1.2, 0.6)
@@ -229,11 +229,7 @@ class Transcription:
         com_d, _ = time_derivatives(com, ca.vertcat(x, prm), ca.vertcat(xd, ca.DM.zeros(3)),
                                     ca.vertcat(xdd, ca.DM.zeros(3)))
         self.n_g_contact = g_contact.numel()
-        # jit compiles the node functions and the derivative functions CasADi derives from them (slow to
-        # compile today: see bench/RESULTS.md); off by default.
-        opts = {}
-        if o.jit:
-            opts.update({"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"], "verbose": False}})
+        opts = {}   # (the NLP's derivative functions are compiled, if at all, by solver.compiled)
         self.f_sup = ca.Function(
             "support_node", [qj, qdj, qddj, a3, prm],
             [q, qd, qdd, tau[6:], F, M, g_contact, heights, com, com_d, contact_w],
@@ -490,7 +486,7 @@ class Transcription:
 
         o = self.problem.options
         par = ("thread", o.threads) if o.threads > 1 else ("serial",)
-        nlp, dopts = build_nodal(X, groups, assemble, par)
+        nlp, dopts = build_nodal(X, groups, assemble, par, self._compiled_functions(groups))
         lbx, ubx = self._bounds()
         # lifted variables unbounded: bounds on them were measured to hurt (dependent active bounds
         # through the lifting, Error_In_Step_Computation, and a worse basin from the same guess)
@@ -555,6 +551,40 @@ class Transcription:
         its own; without it the light distal joints (toes, swing-foot subtalar) left directions with
         reduced-Hessian eigenvalues ~1e-11 along which Ipopt's Newton steps ran away."""
         return math.sqrt(self.problem.options.accel_regularization) * qddj / QDD_REF
+
+    def _compiled_functions(self, groups):
+        """The compiled derivative functions of the larger node groups (:mod:`solver.compiled`), per
+        ``SolverOptions.compiled``: from the cache, compiled now (``"compile"``), or None (the virtual
+        machine).  Sets ``compiled_key`` and ``compiled_used`` (reported in the result's ``solver``)."""
+        o = self.problem.options
+        mode = "compile" if o.jit else o.compiled
+        big = [g for g in groups if g.fn.n_instructions() >= compiled.MIN_INSTRUCTIONS]
+        self.compiled_key, self.compiled_used = None, False
+        if mode == "never" or not big:
+            return None
+        self.compiled_key = key = compiled.cache_key((g.name, g.n_var, g.fn) for g in big)
+        names = [f"{g.name}_{s}" for g in big for s in ("jac", "hess")]
+        got = compiled.load(key, names)
+        if got is None and mode == "compile":
+            fns = [f for g in big for f in derivative_functions(g)[1:]]
+            got = compiled.compile_functions(key, fns)
+            for f in fns:  # the compiled code against CasADi's virtual machine, once per compilation
+                compiled.check(got[f.name()], f)
+        self.compiled_used = got is not None
+        self._compiled = got
+        return got
+
+    def node_jacobian(self, name: str) -> ca.Function:
+        """The Jacobian of node function ``g_<name>`` with respect to all its inputs, as the NLP uses it:
+        compiled when :meth:`build` loaded it from the cache, else an SX Function (built once)."""
+        got = (getattr(self, "_compiled", None) or {}).get(f"{name}_jac")
+        if got is None:
+            cache = self.__dict__.setdefault("_node_jac", {})
+            if name not in cache:
+                fn = getattr(self, f"g_{name}")
+                cache[name] = derivative_functions(NodeGroup(name, fn, [], fn.n_in()))[1]
+            got = cache[name]
+        return got
 
     def _build_nlp_node_functions(self):
         """The NLP's node functions, one small SX function per kind of nonlinearity (see :meth:`build`).

@@ -94,7 +94,13 @@ class SolverOptions(BaseModel):
         (70.0, 110.0), description="full55 with arm swing: elbow flexion range held while running. The "
         "torque cost alone folds the arms against the 150 deg goniometric limit (measured on paper-fullbody: "
         "148-150 deg, the lightest arm to swing); runners carry the elbow near a right angle")
-    jit: bool = Field(False, description="compile the per-node functions with the C compiler")
+    compiled: Literal["never", "cached", "compile"] = Field(
+        "cached", description="the larger node functions' derivatives as compiled C (solver.compiled, 4-20x "
+        "faster than CasADi's virtual machine): 'cached' uses them when the cache holds them for this model, "
+        "subject and options, 'compile' compiles them first if not (about 1 min on 2 cores for lower26, once), "
+        "'never' always uses the virtual machine. Same derivatives either way")
+    jit: bool = Field(False, description="deprecated (kept so stored requests stay valid): true is "
+                      "compiled='compile'")
 
 
 class RunningProblem(BaseModel):
