@@ -69,13 +69,27 @@ def bench_id(model: str, n_calls: int = 2000):
             "pinocchio_us": 1e6 * t_pin}
 
 
-def bench_preset(name: str, repeat: int, threads: int = 1):
+def bench_preset(name: str, repeat: int, threads: int = 1, compiled: str = "cached"):
+    """Medians of ``repeat`` solves.  With ``compiled`` 'cached' the node derivatives are compiled first
+    if the cache (solver.compiled) does not hold them; that one-time compilation is timed apart."""
+    from solver.ocp import Transcription
     from solver.problem import RunningProblem, SolverOptions
     from solver.solve import solve
 
+    compile_s = None
+    if compiled == "cached":
+        tr = Transcription(RunningProblem.preset(name, options=SolverOptions(threads=threads)))
+        tr.build()
+        if not tr.compiled_used:
+            t0 = time.perf_counter()
+            Transcription(RunningProblem.preset(name, options=SolverOptions(threads=threads,
+                                                                          compiled="compile"))).build()
+            compile_s = time.perf_counter() - t0
+            print(f"  {name}: compiled the node derivatives in {compile_s:.0f} s", flush=True)
     runs = []
     for _ in range(repeat):
-        sol = solve(RunningProblem.preset(name, options=SolverOptions(threads=threads)))
+        sol = solve(RunningProblem.preset(name, options=SolverOptions(threads=threads, compiled=compiled)))
+        assert sol.data["solver"]["compiled"]["used"] == (compiled == "cached")
         s = sol.data["solver"]
         runs.append((s["build_time_s"], s["solve_time_s"], s["iterations"], s["status"],
                      sol.data["checks"]["peak_vertical_grf_bw"], s["max_constraint_violation"]))
@@ -85,7 +99,7 @@ def bench_preset(name: str, repeat: int, threads: int = 1):
             "solve_s": statistics.median(r[1] for r in runs),
             "total_s": statistics.median(r[0] + r[1] for r in runs), "iterations": [r[2] for r in runs],
             "status": [r[3] for r in runs], "peak_grf_bw": [round(r[4], 2) for r in runs],
-            "max_violation": max(r[5] for r in runs)}
+            "max_violation": max(r[5] for r in runs), "compile_s": compile_s}
 
 
 def bench_derivatives(name: str, n_eval: int = 5):
@@ -141,6 +155,9 @@ def main():
     ap.add_argument("--only-derivatives", action="store_true")
     ap.add_argument("--only-solves", action="store_true")
     ap.add_argument("--threads", type=int, default=1, help="SolverOptions.threads (node functions in parallel)")
+    ap.add_argument("--compiled", choices=["cached", "never"], default="cached",
+                    help="node derivatives compiled (from the cache, compiled first once if missing) or in "
+                         "CasADi's virtual machine")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "RESULTS.md"))
     a = ap.parse_args()
     head = (f"Measured {datetime.datetime.now().isoformat(timespec='minutes')} on {platform.node()} "
@@ -173,16 +190,22 @@ def main():
                   "functions are called through `map`, which the mapped column measures."]
         _replace_section(a.out, "inverse-dynamics", lines)
     if not a.only_id:
-        lines = [f"## Solves (median of {a.repeat}; build = NLP construction, initial guess and Ipopt set-up)", "",
-                 head, "", "Targets: lower26 < 10 s, full55 < 60 s (build + solve).", "",
-                 "| preset | build (s) | Ipopt (s) | total (s) | iterations | status | max violation | peak vertical GRF (BW) |",
-                 "|---|---|---|---|---|---|---|---|"]
+        how = ("node derivatives compiled, from the cache (solver.compiled)" if a.compiled == "cached"
+               else "node derivatives in CasADi's virtual machine (compiled='never')")
+        lines = [f"## Solves (median of {a.repeat}; {how}; build = NLP construction, initial guess and Ipopt "
+                 "set-up)", "", head, "", "Targets: lower26 < 10 s, full55 < 60 s (build + solve, compiled code "
+                 "cached). *compile* is the one-time compilation when the cache did not hold the preset's code "
+                 "(blank: it did).", "",
+                 "| preset | build (s) | Ipopt (s) | total (s) | iterations | status | max violation | peak vertical GRF (BW) | compile, once (s) |",
+                 "|---|---|---|---|---|---|---|---|---|"]
         for p in a.presets:
-            r = bench_preset(p, a.repeat, a.threads)
+            r = bench_preset(p, a.repeat, a.threads, a.compiled)
+            cs = "" if r["compile_s"] is None else f"{r['compile_s']:.0f}"
             lines.append(f"| {p} | {r['build_s']:.1f} | {r['solve_s']:.1f} | {r['total_s']:.1f} | {r['iterations']} | "
-                         f"{', '.join(sorted(set(r['status'])))} | {r['max_violation']:.1e} | {r['peak_grf_bw']} |")
+                         f"{', '.join(sorted(set(r['status'])))} | {r['max_violation']:.1e} | {r['peak_grf_bw']} | {cs} |")
             print(lines[-1], flush=True)
-        _replace_section(a.out, f"solves-{'+'.join(a.presets)}-threads{a.threads}", lines)
+        suffix = "" if a.compiled == "cached" else "-vm"
+        _replace_section(a.out, f"solves-{'+'.join(a.presets)}-threads{a.threads}{suffix}", lines)
 
 
 if __name__ == "__main__":

@@ -30,7 +30,7 @@ def _problem_from_args(a):
         fields["arm_swing"] = True
     opts = {k: getattr(a, k) for k in ("n_samples", "n_ctrl_support", "n_ctrl_flight", "n_support_nodes",
                                         "n_flight_dynamics_nodes", "max_iter", "max_wall_time_s", "hessian", "derivatives", "threads",
-                                        "stance_spring_nm_per_rad_per_kg") if getattr(a, k) is not None}
+                                        "stance_spring_nm_per_rad_per_kg", "compiled") if getattr(a, k) is not None}
     if opts:
         fields["options"] = SolverOptions(**opts)
     if a.preset:
@@ -88,6 +88,31 @@ def cmd_solve(a) -> int:
     return EXIT_OK if sol.success else EXIT_NOT_CONVERGED
 
 
+def cmd_compile(a) -> int:
+    """Compiles (or finds in the cache) the node derivative functions of a problem: later solves of the
+    same model, subject and node-shaping options run them as C (solver.compiled)."""
+    import time
+
+    from solver import compiled
+    from solver.ocp import Transcription
+
+    try:
+        problem = _problem_from_args(a)
+    except ValidationError as e:
+        print(_format_validation(e), file=sys.stderr)
+        return EXIT_INVALID
+    except (ValueError, KeyError) as e:
+        print(f"invalid input: {e}", file=sys.stderr)
+        return EXIT_INVALID
+    problem = problem.model_copy(update={"options": problem.options.model_copy(update={"compiled": "compile"})})
+    t0 = time.perf_counter()
+    tr = Transcription(problem)
+    tr.build()
+    print(json.dumps({"key": tr.compiled_key, "cache": str(compiled.cache_dir() / "compiled" / str(tr.compiled_key)),
+                      "compiled": tr.compiled_used, "seconds": round(time.perf_counter() - t0, 1)}, indent=2))
+    return EXIT_OK if tr.compiled_used else 1
+
+
 def cmd_plot(a) -> int:
     from runpredict.plots import plot_results
 
@@ -126,6 +151,9 @@ def main(argv=None) -> int:
     s.add_argument("--hessian", choices=["exact", "gauss-newton", "limited-memory"])
     s.add_argument("--derivatives", choices=["casadi", "nodal"])
     s.add_argument("--threads", type=int)
+    s.add_argument("--compiled", choices=["never", "cached", "compile"],
+                   help="node derivatives as compiled C: from the cache if there (default 'cached'), compiled "
+                        "first if not ('compile', ~1 min once per model and subject), or never")
     s.add_argument("--stance-spring", dest="stance_spring_nm_per_rad_per_kg", type=float,
                    help="passive stance knee/ankle stiffness, N m/rad per kg of body mass")
     s.add_argument("--max-iter", dest="max_iter", type=int)
@@ -133,6 +161,15 @@ def main(argv=None) -> int:
     s.add_argument("--warm-start", dest="warm_start", help="an earlier result JSON to start from")
     s.add_argument("--out", "-o", default="result.json")
     s.set_defaults(func=cmd_solve)
+    c = sub.add_parser("compile", help="compile a problem's node derivatives into the cache "
+                                       "(~1 min for lower26; later solves of that model and subject use them)")
+    for act in s._actions:
+        if act.option_strings and act.dest not in ("help", "out", "warm_start", "compiled"):
+            if isinstance(act, argparse._StoreTrueAction):
+                c.add_argument(*act.option_strings, dest=act.dest, action="store_true", help=act.help)
+            else:
+                c.add_argument(*act.option_strings, dest=act.dest, type=act.type, choices=act.choices, help=act.help)
+    c.set_defaults(func=cmd_compile, compiled=None)
     pl = sub.add_parser("plot", help="PNG plots of the paper's figures from result files")
     pl.add_argument("results", nargs="+", help="result JSON files (first = reference, e.g. normal, then backpack)")
     pl.add_argument("--out-dir", default="plots")

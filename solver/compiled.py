@@ -92,7 +92,10 @@ def load(key: str, names: Sequence[str]) -> Optional[dict]:
     d = _dir(key)
     if not all((d / f"{n}.so").is_file() for n in names):
         return None
-    return {n: ca.external(n, str(d / f"{n}.so")) for n in names}
+    try:
+        return {n: ca.external(n, str(d / f"{n}.so")) for n in names}
+    except RuntimeError:   # an unreadable library (a truncated copy, another architecture): not cached
+        return None
 
 
 @contextlib.contextmanager

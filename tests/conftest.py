@@ -6,6 +6,8 @@ Skeletons and compiled CasADi functions are cached per (model, sex, backpack) be
 from __future__ import annotations
 
 import functools
+import os
+import tempfile
 
 import casadi as ca
 import numpy as np
@@ -14,6 +16,10 @@ import pytest
 from solver.dynamics import inverse_dynamics, link_poses
 from solver.model import GRAVITY, build_skeleton
 from solver.urdf import to_urdf
+
+# hermetic: the suite never reads (nor fills) the user's cache of compiled node derivatives
+# (solver.compiled); tests/test_compiled.py compiles into its own directory
+os.environ["RUNPREDICT_CACHE_DIR"] = tempfile.mkdtemp(prefix="runpredict-test-cache-")
 
 S_MIRROR = np.diag([1.0, 1.0, -1.0])  # reflection across the sagittal (x-y) plane
 
