@@ -7,6 +7,7 @@ and its range), 3 the solver did not converge (the result is still there), 1 any
 from __future__ import annotations
 
 import argparse
+import subprocess
 import json
 import os
 import sys
@@ -136,8 +137,28 @@ def cmd_serve(a) -> int:
              else f"{settings.workers} worker(s)")
     print(f"runpredict serve: http://{settings.host}:{settings.port} (docs at /docs), {where}, database "
           f"{settings.url.split('://')[0]}", file=sys.stderr, flush=True)
+    _precompile(settings)
     uvicorn.Server(config).run()
     return EXIT_OK
+
+
+def _precompile(settings) -> None:
+    """``runpredict compile`` of each preset in ``settings.precompile``, one after the other, in a
+    detached background process at nice 19 (a cache hit takes a second; a miss about a minute per
+    lower26 preset, ~10 min for paper-fullbody, on 2 cores).  Its output goes to DATA_DIR/precompile.log.
+    Solves started before it finishes use CASADI's virtual machine (the same derivatives, slower)."""
+    presets = [p for p in settings.precompile.split(",") if p]
+    if not presets:
+        return
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    log = open(settings.data_dir / "precompile.log", "ab")
+    code = ("import sys\nfrom runpredict.cli import main\n"
+            "sys.exit(max(main(['compile', '--preset', p]) for p in sys.argv[1:]))")
+    subprocess.Popen([sys.executable, "-c", code, *presets], stdout=log, stderr=subprocess.STDOUT,
+                     stdin=subprocess.DEVNULL, start_new_session=True, preexec_fn=lambda: os.nice(19))
+    log.close()
+    print(f"runpredict serve: compiling the node derivatives of {', '.join(presets)} in the background if not "
+          f"cached (log: {settings.data_dir / 'precompile.log'})", file=sys.stderr, flush=True)
 
 
 def cmd_worker(a) -> int:

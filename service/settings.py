@@ -65,6 +65,20 @@ class Settings(BaseSettings):
     playback_ticket_ttl_s: float = Field(3600.0, gt=0, le=7 * 86400, description="with API tokens: how long a "
                                          "playback link issued by GET /v1/jobs/{id}/playback stays valid")
 
+    precompile: str = Field("paper-normal", description="comma-separated presets whose node derivatives the "
+                            "service compiles at start, in one background process at nice 19, when the "
+                            "cache (solver.compiled, $RUNPREDICT_CACHE_DIR) lacks them: later solves of that "
+                            "model and subject (any speed) run 2x faster. '' for none")
+
+    @field_validator("precompile")
+    @classmethod
+    def _known_presets(cls, v):
+        from solver.problem import PRESETS
+        bad = [p for p in (x.strip() for x in v.split(",")) if p and p not in PRESETS]
+        if bad:
+            raise ValueError(f"precompile: unknown preset(s) {bad}; allowed: {sorted(PRESETS)} (comma-separated) or ''")
+        return ",".join(x.strip() for x in v.split(",") if x.strip())
+
     @field_validator("api_tokens", mode="before")
     @classmethod
     def _split_tokens(cls, v):

@@ -20,6 +20,7 @@ from solver.urdf import to_urdf
 # hermetic: the suite never reads (nor fills) the user's cache of compiled node derivatives
 # (solver.compiled); tests/test_compiled.py compiles into its own directory
 os.environ["RUNPREDICT_CACHE_DIR"] = tempfile.mkdtemp(prefix="runpredict-test-cache-")
+os.environ["RUNPREDICT_PRECOMPILE"] = ""   # services started by tests compile nothing unless a test asks
 
 S_MIRROR = np.diag([1.0, 1.0, -1.0])  # reflection across the sagittal (x-y) plane
 
