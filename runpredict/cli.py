@@ -90,7 +90,7 @@ def cmd_solve(a) -> int:
 
 def cmd_compile(a) -> int:
     """Compiles (or finds in the cache) the node derivative functions of a problem: later solves of the
-    same model, subject and node-shaping options run them as C (solver.compiled)."""
+    same model (any subject, speed or grid) run them as C (solver.compiled)."""
     import time
 
     from solver import compiled
@@ -153,7 +153,7 @@ def main(argv=None) -> int:
     s.add_argument("--threads", type=int)
     s.add_argument("--compiled", choices=["never", "cached", "compile"],
                    help="node derivatives as compiled C: from the cache if there (default 'cached'), compiled "
-                        "first if not ('compile', ~1 min once per model and subject), or never")
+                        "first if not ('compile', ~1 min once per model), or never")
     s.add_argument("--stance-spring", dest="stance_spring_nm_per_rad_per_kg", type=float,
                    help="passive stance knee/ankle stiffness, N m/rad per kg of body mass")
     s.add_argument("--max-iter", dest="max_iter", type=int)
@@ -162,7 +162,7 @@ def main(argv=None) -> int:
     s.add_argument("--out", "-o", default="result.json")
     s.set_defaults(func=cmd_solve)
     c = sub.add_parser("compile", help="compile a problem's node derivatives into the cache "
-                                       "(~1 min for lower26; later solves of that model and subject use them)")
+                                       "(~1 min for lower26; later solves of that model use them, any subject)")
     for act in s._actions:
         if act.option_strings and act.dest not in ("help", "out", "warm_start", "compiled"):
             if isinstance(act, argparse._StoreTrueAction):

@@ -68,7 +68,7 @@ class Settings(BaseSettings):
     precompile: str = Field("paper-normal", description="comma-separated presets whose node derivatives the "
                             "service compiles at start, in one background process at nice 19, when the "
                             "cache (solver.compiled, $RUNPREDICT_CACHE_DIR) lacks them: later solves of that "
-                            "model and subject (any speed) run 2x faster. '' for none")
+                            "model (any subject and speed) run 2x faster. '' for none")
 
     @field_validator("precompile")
     @classmethod

@@ -10,11 +10,11 @@ half of CPU for lower26 (``-O0`` compiles 3x faster but runs only ~1.5x faster t
 
 * **key**: SHA-256 over the CasADi version, the compiler flags, this module's format version and, per
   node group, its name, its number of variable inputs and its SX function *serialized* (every instruction
-  and every numeric constant: segment lengths, masses, inertias, contact geometry).  The derivative
+  and every numeric constant left in it).  The derivative
   functions are a deterministic function of these, so equal keys mean identical code.  Nothing else
-  (file dates, option names) enters, so a stale library cannot be loaded.  The body parameters are
-  constants of the node functions: the cache holds one library per model *and subject* (height, mass,
-  sex, backpack) and solver options that shape the node functions; a speed sweep of one subject reuses it.
+  (file dates, option names) enters, so a stale library cannot be loaded.  The body's numbers (segment
+  lengths, masses, inertias, foot geometry) are an *input* of the node functions (:mod:`solver.params`),
+  not constants of their code: one library per model serves every subject, speed and grid.
 * **where**: ``$RUNPREDICT_CACHE_DIR`` or ``~/.cache/runpredict``, under ``compiled/<key>/``: one shared
   library per function, written to a temporary directory and renamed into place when all are built
   (atomic: a reader sees all of them or none), a lock file so that concurrent solvers compile once.

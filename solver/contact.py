@@ -44,7 +44,8 @@ class Sole:
         i2 = np.sum(w * np.exp(-(psi / ALPHA_W) ** 4) * np.cos(psi))
         half_span = 0.5 * (ball_x - heel_x - HEEL_MARGIN)
         self.r_mid = (half_span - R_END * i1) / i2 + R_END
-        self.c0 = np.array([0.5 * (heel_x + HEEL_MARGIN + ball_x), -ankle_height])
+        # a tuple, not an array: the numbers may be CasADi symbols (solver.params)
+        self.c0 = (0.5 * (heel_x + HEEL_MARGIN + ball_x), -ankle_height)
 
     def rho(self, psi):
         return R_END + (self.r_mid - R_END) * np.exp(-(psi / ALPHA_W) ** 4) if isinstance(psi, (float, np.ndarray)) \
@@ -60,6 +61,12 @@ class Sole:
             cy = cy + r * ca.sin(psi)
             s = s + r
         return cx, cy, s
+
+    def contact_at(self, alpha: float):
+        """``contact`` at a numeric pitch: floats for a numeric sole, SX expressions for a symbolic one."""
+        if isinstance(self.r_mid, (ca.SX, ca.MX)):
+            return tuple(self.contact(alpha))
+        return tuple(float(v) for v in self.contact_numeric(alpha))
 
     def contact_numeric(self, alpha: float):
         f = ca.Function("c", [a := ca.SX.sym("a")], [ca.vertcat(*self.contact(a))])

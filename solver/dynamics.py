@@ -20,6 +20,16 @@ import numpy as np
 from .model import GRAVITY, Skeleton
 
 
+def _c(x):
+    """A constant of the skeleton as a CasADi matrix: numeric (DM), or symbolic (SX) when the skeleton's
+    numbers are parameters (:func:`solver.params.parametric_skeleton`)."""
+    return x if isinstance(x, (ca.SX, ca.MX)) else ca.DM(x)
+
+
+def _has_mass(L) -> bool:
+    return isinstance(L.mass, (ca.SX, ca.MX)) or L.mass > 0
+
+
 def _rz(q):
     c, s = ca.cos(q), ca.sin(q)
     return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
@@ -56,7 +66,7 @@ def forward_kinematics_abc(skel: Skeleton, q, qd=None, qdd=None):
     qdd = ca.DM.zeros(n) if qdd is None else qdd
     A, B, C = [], [], []
     for i, L in enumerate(skel.links):
-        O = ca.DM(L.X_origin)
+        O = _c(L.X_origin)
         T = ca.mtimes(O, _motion4(L.kind, q[i], 0))
         dT = ca.mtimes(O, _motion4(L.kind, q[i], 1))
         d2T = ca.mtimes(O, _motion4(L.kind, q[i], 2))
@@ -75,7 +85,7 @@ def link_poses(skel: Skeleton, q):
     """World rotation and origin of every link (eq. 8), cheaper than eq. 10 when rates are not needed."""
     Rs, ps = [], []
     for i, L in enumerate(skel.links):
-        R0, p0 = ca.DM(L.X_origin[:3, :3]), ca.DM(L.X_origin[:3, 3])
+        R0, p0 = _c(L.X_origin[:3, :3]), _c(L.X_origin[:3, 3])
         Rp, pp = (ca.DM.eye(3), ca.DM.zeros(3)) if L.parent < 0 else (Rs[L.parent], ps[L.parent])
         Rj = ca.mtimes(Rp, R0)
         if L.kind == "revolute":
@@ -89,7 +99,7 @@ def link_poses(skel: Skeleton, q):
 
 def point_position(skel: Skeleton, q, link: int, point):
     Rs, ps = link_poses(skel, q)
-    return ps[link] + ca.mtimes(Rs[link], ca.DM(point))
+    return ps[link] + ca.mtimes(Rs[link], _c(point))
 
 
 def center_of_mass(skel: Skeleton, q):
@@ -97,8 +107,8 @@ def center_of_mass(skel: Skeleton, q):
     m = skel.total_mass
     c = 0
     for i, L in enumerate(skel.links):
-        if L.mass > 0:
-            c = c + L.mass * (ps[i] + ca.mtimes(Rs[i], ca.DM(L.com)))
+        if _has_mass(L):
+            c = c + L.mass * (ps[i] + ca.mtimes(Rs[i], _c(L.com)))
     return c / m
 
 
@@ -114,7 +124,7 @@ def chain_transform(skel: Skeleton, q, base: int, tip: int):
     T = ca.DM.eye(4)
     for i in reversed(chain):
         L = skel.links[i]
-        T = ca.mtimes(T, ca.mtimes(ca.DM(L.X_origin), _motion4(L.kind, q[i], 0)))
+        T = ca.mtimes(T, ca.mtimes(_c(L.X_origin), _motion4(L.kind, q[i], 0)))
     return T
 
 
@@ -139,7 +149,7 @@ def inverse_dynamics(skel: Skeleton, q, qd, qdd, external=None, gravity=GRAVITY,
     R, p, w, al, a, z = [], [], [], [], [], []
     F, N = [], []
     for i, L in enumerate(skel.links):
-        R0, p0 = ca.DM(L.X_origin[:3, :3]), ca.DM(L.X_origin[:3, 3])
+        R0, p0 = _c(L.X_origin[:3, :3]), _c(L.X_origin[:3, 3])
         if L.parent < 0:
             Rp, pp, wp, alp, ap = ca.DM.eye(3), ca.DM.zeros(3), ca.DM.zeros(3), ca.DM.zeros(3), ca.DM.zeros(3)
         else:
@@ -160,10 +170,10 @@ def inverse_dynamics(skel: Skeleton, q, qd, qdd, external=None, gravity=GRAVITY,
             ai = (ap + ca.cross(alp, d) + ca.cross(wp, ca.cross(wp, d))
                   + 2 * ca.cross(wp, zw) * qd[i] + zw * qdd[i])
         R.append(Ri); p.append(pi); w.append(wi); al.append(ali); a.append(ai); z.append(zw)
-        if L.mass > 0:
-            r = ca.mtimes(Ri, ca.DM(L.com))
+        if _has_mass(L):
+            r = ca.mtimes(Ri, _c(L.com))
             ac = ai + ca.cross(ali, r) + ca.cross(wi, ca.cross(wi, r))
-            Iw = ca.mtimes([Ri, ca.DM(L.inertia), Ri.T])
+            Iw = ca.mtimes([Ri, _c(L.inertia), Ri.T])
             Fi = L.mass * (ac - g)
             Ni = ca.mtimes(Iw, ali) + ca.cross(wi, ca.mtimes(Iw, wi)) + ca.cross(r, Fi)
         else:

@@ -97,7 +97,7 @@ def fit_support(tr, Ps0: np.ndarray, prm0: np.ndarray, max_nfev: int = 25):
     S, _ = tr.phase_values(Ps, ca.DM.zeros(3 + nj, tr.nf))
     U = ca.vertcat(S[0][:nj, :], S[1][:nj, :], S[2][:nj, :], S[0][nj, :], S[1][nj, :], S[2][nj, :],
                    ca.repmat(prm, 1, Ks))
-    sizes = [tr.g_sup_kin.size_in(i)[0] for i in range(tr.g_sup_kin.n_in())]
+    sizes = [tr.g_sup_kin.size_in(i)[0] for i in range(tr.g_sup_kin.n_in() - 1)]   # the last: theta
     Y = ca.MX.sym("Y", 18, Ks)                    # pelvis q, qd, qdd at the nodes
     q, qd, qdd = Y[0:6, :], Y[6:12, :], ca.vertcat(Y[12:18, :], S[2][:nj, :])
     res = [
@@ -124,11 +124,12 @@ def fit_support(tr, Ps0: np.ndarray, prm0: np.ndarray, max_nfev: int = 25):
     f_y = tr.g_sup_kin.map(Ks)
     f_j = tr.node_jacobian("sup_kin").map(Ks)
     nu = sum(sizes)
+    const = tr.node_constants(Ks)
 
     def inputs(x):
         Um = (Pm @ x + u0).reshape(nu, Ks, order="F")
         split = np.cumsum([0] + sizes)
-        return [Um[split[i]:split[i + 1], :] for i in range(len(sizes))]
+        return [Um[split[i]:split[i + 1], :] for i in range(len(sizes))] + const
 
     def Fr(x):
         yk = f_y(*inputs(x))

@@ -136,7 +136,9 @@ class Skeleton:
 
     @property
     def total_mass(self) -> float:
-        return float(sum(l.mass for l in self.links))
+        m = sum(l.mass for l in self.links)
+        # symbolic masses (solver.params.parametric_skeleton) stay symbolic (float() of one gives nan)
+        return float(m) if isinstance(m, (int, float, np.floating)) else m
 
     def index(self, name: str) -> int:
         return self.dof_names.index(name)

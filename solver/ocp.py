@@ -50,11 +50,12 @@ import numpy as np
 
 from . import bspline, compiled
 from .contact import ALPHA_REF, Sole
-from .dynamics import center_of_mass, chain_transform, inverse_dynamics, link_poses, time_derivatives
+from .dynamics import _c, center_of_mass, chain_transform, inverse_dynamics, link_poses, time_derivatives
 from .anthropometry import HIP_JOINT_HALF_SPACING_FRAC as A_HIP
 from .model import GRAVITY, Skeleton, build_skeleton
 from .guess import fit_support
 from .nodal import NodeGroup, build_nodal, derivative_functions
+from .params import parametric_skeleton, rigid_inverse
 from .problem import RunningProblem
 
 ALPHA_BOUNDS = (-1.2, 0.6)
@@ -131,23 +132,45 @@ class Transcription:
         self.knots_f = bspline.clamped_knots(self.nf)
         self.foot_r, self.foot_l = sk.feet["right"], sk.feet["left"]
         self.sole = Sole(self.foot_r.ankle_height, self.foot_r.heel_x, self.foot_r.ball_x)
+        # numeric node functions (results, evaluate), then the NLP's node functions from the same code
+        # with the body's numbers as an input (solver.params): one compiled code per model
+        self.theta = None
         self._build_node_functions()
+        numeric = (self.sk, self.foot_r, self.foot_l, self.sole, self.weight, self.f_sup, self.f_fl,
+                   self.points_sup, self.points_fl)
+        psk, P = parametric_skeleton(sk)
+        self.theta, self.theta_value = P.vector, P.numeric
+        self.sk, self.foot_r, self.foot_l = psk, psk.feet["right"], psk.feet["left"]
+        self.sole = Sole(self.foot_r.ankle_height, self.foot_r.heel_x, self.foot_r.ball_x)
+        self.weight = psk.total_mass * 9.81
+        try:
+            self._build_node_functions()
+            self._build_nlp_node_functions()
+        finally:
+            (self.sk, self.foot_r, self.foot_l, self.sole, self.weight, self.f_sup, self.f_fl,
+             self.points_sup, self.points_fl) = numeric
 
     # ---------------------------------------------------------------------------------------------
     def _foot_points(self, foot):
         """Ground-clearance points of a foot: heel and ball (medial, lateral) on the sole, toe tip."""
-        hx, hy, _ = self.sole.contact_numeric(ALPHA_REF)
-        bx, by, _ = self.sole.contact_numeric(-ALPHA_REF)
+        hx, hy, _ = self.sole.contact_at(ALPHA_REF)
+        bx, by, _ = self.sole.contact_at(-ALPHA_REF)
+
+        def apply(X, v):
+            if isinstance(X, ca.SX):          # the body's numbers as symbols (solver.params)
+                return ca.mtimes(X, ca.vertcat(*v, 1))[:3]
+            return (X @ np.array([*v, 1.0]))[:3]
         pts = []
         for x, y, w in ((hx, hy, foot.half_width_heel), (bx, by, foot.half_width_ball)):
             for zz in (-w, w):
-                pts.append((foot.link, (foot.X_link_seg @ np.array([x, y, zz, 1.0]))[:3]))
-        pts.append((foot.toes_link, (foot.X_toes_link_seg @ np.append(foot.toe_tip, 1.0))[:3]))
+                pts.append((foot.link, apply(foot.X_link_seg, [x, y, zz])))
+        tip = foot.toe_tip
+        pts.append((foot.toes_link, apply(foot.X_toes_link_seg, [tip[0], tip[1], tip[2]])))
         return pts
 
     def _heights(self, q, points):
         Rs, ps = link_poses(self.sk, q)
-        return ca.vertcat(*[(ps[l] + ca.mtimes(Rs[l], ca.DM(p)))[1] for l, p in points])
+        return ca.vertcat(*[(ps[l] + ca.mtimes(Rs[l], _c(p)))[1] for l, p in points])
 
     @property
     def _arm_swing(self) -> bool:
@@ -202,7 +225,7 @@ class Transcription:
         p_f = contact_w - ca.mtimes(Rf, ca.vertcat(cx, cy, 0))
         X_w_seg = ca.vertcat(ca.horzcat(Rf, p_f), ca.DM([[0, 0, 0, 1]]))
         E = self.foot_r.X_link_seg
-        X_w_ankle = ca.mtimes(X_w_seg, ca.DM(np.linalg.inv(E)))
+        X_w_ankle = ca.mtimes(X_w_seg, _c(rigid_inverse(E)))
         q_chain = ca.vertcat(ca.DM.zeros(6), qj)
         C = chain_transform(sk, q_chain, 5, self.foot_r.link)
         Rc, pc = C[:3, :3], C[:3, 3]
@@ -230,10 +253,11 @@ class Transcription:
                                     ca.vertcat(xdd, ca.DM.zeros(3)))
         self.n_g_contact = g_contact.numel()
         opts = {}   # (the NLP's derivative functions are compiled, if at all, by solver.compiled)
+        th_in, th_nm = self._theta_input()
         self.f_sup = ca.Function(
-            "support_node", [qj, qdj, qddj, a3, prm],
+            "support_node", [qj, qdj, qddj, a3, prm, *th_in],
             [q, qd, qdd, tau[6:], F, M, g_contact, heights, com, com_d, contact_w],
-            ["qj", "qdj", "qddj", "alpha", "prm"],
+            ["qj", "qdj", "qddj", "alpha", "prm", *th_nm],
             ["q", "qd", "qdd", "tau", "grf", "m_o", "g_contact", "heights", "com", "com_d", "contact"],
             opts)
 
@@ -252,11 +276,18 @@ class Transcription:
         tau_f, F_f, M_f = inverse_dynamics(sk, qf, qdf, qddf)
         heights_f = self._heights(qf, self.points_fl)
         self.f_fl = ca.Function(
-            "flight_node", [th, thd, thdd, qj, qdj, qddj, c_to, v_to, tt],
+            "flight_node", [th, thd, thdd, qj, qdj, qddj, c_to, v_to, tt, *th_in],
             [qf, qdf, qddf, tau_f[6:], tau_f[3:6] / W, heights_f, F_f, M_f],
-            ["th", "thd", "thdd", "qj", "qdj", "qddj", "c_to", "v_to", "tt"],
+            ["th", "thd", "thdd", "qj", "qdj", "qddj", "c_to", "v_to", "tt", *th_nm],
             ["q", "qd", "qdd", "tau", "rot_residual", "heights", "grf", "m_o"], opts)
-        self._build_nlp_node_functions()
+
+    def _theta_input(self):
+        """``([theta], ["theta"])`` while the parametric node functions are built, else ``([], [])``."""
+        return ([self.theta], ["theta"]) if self.theta is not None else ([], [])
+
+    def node_constants(self, K: int) -> list:
+        """The constant last input of every NLP node function over ``K`` nodes: the body's numbers."""
+        return [ca.repmat(ca.DM(self.theta_value), 1, K)]
 
     # ---------------------------------------------------------------------------------------------
     def sizes(self):
@@ -411,6 +442,8 @@ class Transcription:
             NodeGroup("fl_geo", self.g_fl_geo, [p_f, th_f, qj_f], 3),
             NodeGroup("fl_cost", self.g_fl_cost, [tau_f, qj_f, qddj_f], 3, self.r_fl_cost),
         ]
+        for g_ in groups:   # the body's numbers, the last input of every node function (solver.params)
+            g_.args = [*g_.args, *self.node_constants(g_.K)]
 
         def assemble(X_, outputs):
             skin, sdyn, scon, sgeo, scost, fkin, fdyn, fgeo, fcost = outputs
@@ -520,7 +553,7 @@ class Transcription:
         rel = []
         for side in ("r", "l"):
             l, p = sk.anchors[f"elbow_{side}"]
-            e = ps[l] + ca.mtimes(Rs[l], ca.DM(p)) - ps[pel.link]
+            e = ps[l] + ca.mtimes(Rs[l], _c(p)) - ps[pel.link]
             rel.append(ca.mtimes(Rs[pel.link].T, e)[0])
         return ca.vertcat(*rel)
 
@@ -575,14 +608,15 @@ class Transcription:
         return got
 
     def node_jacobian(self, name: str) -> ca.Function:
-        """The Jacobian of node function ``g_<name>`` with respect to all its inputs, as the NLP uses it:
+        """The Jacobian of node function ``g_<name>`` with respect to all its inputs but the body's
+        numbers (the last), as the NLP uses it:
         compiled when :meth:`build` loaded it from the cache, else an SX Function (built once)."""
         got = (getattr(self, "_compiled", None) or {}).get(f"{name}_jac")
         if got is None:
             cache = self.__dict__.setdefault("_node_jac", {})
             if name not in cache:
                 fn = getattr(self, f"g_{name}")
-                cache[name] = derivative_functions(NodeGroup(name, fn, [], fn.n_in()))[1]
+                cache[name] = derivative_functions(NodeGroup(name, fn, [], fn.n_in() - 1))[1]   # not theta
             got = cache[name]
         return got
 
@@ -613,49 +647,52 @@ class Transcription:
         sk, nj, W = self.sk, self.nj, self.weight
         Fn = ca.Function
         # ---- support
+        th_in, th_nm = self._theta_input()
         f = self.f_sup
-        ins = f.sx_in()                       # qj, qdj, qddj, alpha (3), prm
+        ins = f.sx_in()                       # qj, qdj, qddj, alpha (3), prm, theta
         o = dict(zip(f.name_out(), f.call(ins)))
         self.g_sup_kin = Fn("sup_kin", ins, [o["q"][:6], o["qd"][:6], o["qdd"][:6]],
                             f.name_in(), ["q_pel", "qd_pel", "qdd_pel"])
-        qj, qdj, qddj, a3, prm = ins
+        qj, qdj, qddj, a3, prm = ins[:5]
         qp, qdp, qddp = ca.SX.sym("q_pel", 6), ca.SX.sym("qd_pel", 6), ca.SX.sym("qdd_pel", 6)
         q, qd, qdd = ca.vertcat(qp, qj), ca.vertcat(qdp, qdj), ca.vertcat(qddp, qddj)
         tau, F, M = inverse_dynamics(sk, q, qd, qdd, contact_link=self.foot_r.link)
-        self.g_sup_dyn = Fn("sup_dyn", [qp, qdp, qddp, qj, qdj, qddj], [tau[6:] / W, ca.vertcat(F, M) / W],
-                            ["q_pel", "qd_pel", "qdd_pel", "qj", "qdj", "qddj"], ["tau", "fm"])
+        self.g_sup_dyn = Fn("sup_dyn", [qp, qdp, qddp, qj, qdj, qddj, *th_in], [tau[6:] / W, ca.vertcat(F, M) / W],
+                            ["q_pel", "qd_pel", "qdd_pel", "qj", "qdj", "qddj", *th_nm], ["tau", "fm"])
         fm = ca.SX.sym("fm", 6)
-        self.g_sup_con = Fn("sup_con", [fm, a3, prm], [self._contact_rules(fm[:3], fm[3:], a3[0], prm)],
-                            ["fm", "alpha", "prm"], ["g_contact"])
+        self.g_sup_con = Fn("sup_con", [fm, a3, prm, *th_in], [self._contact_rules(fm[:3], fm[3:], a3[0], prm)],
+                            ["fm", "alpha", "prm", *th_nm], ["g_contact"])
         com = center_of_mass(sk, q)
         geo_names = ["heights", "com", "com_d"]
         geo = [self._heights(q, self.points_sup), com, ca.mtimes(ca.jacobian(com, q), qd)]
         if self._arm_swing:
             geo_names.append("elbows")
             geo.append(self._elbows(q))
-        self.g_sup_geo = Fn("sup_geo", [qp, qdp, qj, qdj], geo, ["q_pel", "qd_pel", "qj", "qdj"], geo_names)
+        self.g_sup_geo = Fn("sup_geo", [qp, qdp, qj, qdj, *th_in], geo, ["q_pel", "qd_pel", "qj", "qdj", *th_nm],
+                            geo_names)
         tw = ca.SX.sym("tau", nj)
         q_rest = ca.SX.sym("q_rest", len(STANCE_SPRING_DOFS))
         r = ca.vertcat(tw - self._passive(qj, q_rest) / W, self._accel_regularization(qddj))
-        self.g_sup_cost = Fn("sup_cost", [tw, qj, qddj, q_rest], [ca.sumsqr(r)], ["tau", "qj", "qddj", "q_rest"],
-                             ["cost"])
-        self.r_sup_cost = Fn("sup_residual", [tw, qj, qddj, q_rest], [r])
+        self.g_sup_cost = Fn("sup_cost", [tw, qj, qddj, q_rest, *th_in], [ca.sumsqr(r)],
+                             ["tau", "qj", "qddj", "q_rest", *th_nm], ["cost"])
+        self.r_sup_cost = Fn("sup_residual", [tw, qj, qddj, q_rest, *th_in], [r])
         # ---- flight
         f = self.f_fl
-        ins = f.sx_in()                       # th, thd, thdd, qj, qdj, qddj, c_to, v_to, tt
+        ins = f.sx_in()                       # th, thd, thdd, qj, qdj, qddj, c_to, v_to, tt, theta
         o = dict(zip(f.name_out(), f.call(ins)))
         self.g_fl_kin = Fn("fl_kin", ins, [o["q"][:3], o["qd"][:3], o["qdd"][:3]], f.name_in(), ["p", "pd", "pdd"])
         th, thd, thdd, qj, qdj, qddj = ins[:6]
         p, pd, pdd = ca.SX.sym("p", 3), ca.SX.sym("pd", 3), ca.SX.sym("pdd", 3)
         qf, qdf, qddf = ca.vertcat(p, th, qj), ca.vertcat(pd, thd, qdj), ca.vertcat(pdd, thdd, qddj)
         tau_f = inverse_dynamics(sk, qf, qdf, qddf)[0]
-        self.g_fl_dyn = Fn("fl_dyn", [p, pd, pdd, th, thd, thdd, qj, qdj, qddj], [tau_f[6:] / W, tau_f[3:6] / W],
-                           ["p", "pd", "pdd", "th", "thd", "thdd", "qj", "qdj", "qddj"], ["tau", "rot_residual"])
-        self.g_fl_geo = Fn("fl_geo", [p, th, qj], [self._heights(qf, self.points_fl)],
-                           ["p", "th", "qj"], ["heights"])
+        self.g_fl_dyn = Fn("fl_dyn", [p, pd, pdd, th, thd, thdd, qj, qdj, qddj, *th_in],
+                           [tau_f[6:] / W, tau_f[3:6] / W],
+                           ["p", "pd", "pdd", "th", "thd", "thdd", "qj", "qdj", "qddj", *th_nm], ["tau", "rot_residual"])
+        self.g_fl_geo = Fn("fl_geo", [p, th, qj, *th_in], [self._heights(qf, self.points_fl)],
+                           ["p", "th", "qj", *th_nm], ["heights"])
         r = ca.vertcat(tw - self._passive(qj) / W, self._accel_regularization(qddj))
-        self.g_fl_cost = Fn("fl_cost", [tw, qj, qddj], [ca.sumsqr(r)], ["tau", "qj", "qddj"], ["cost"])
-        self.r_fl_cost = Fn("fl_residual", [tw, qj, qddj], [r])
+        self.g_fl_cost = Fn("fl_cost", [tw, qj, qddj, *th_in], [ca.sumsqr(r)], ["tau", "qj", "qddj", *th_nm], ["cost"])
+        self.r_fl_cost = Fn("fl_residual", [tw, qj, qddj, *th_in], [r])
 
     def _bounds(self):
         sk, nj = self.sk, self.nj

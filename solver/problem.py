@@ -96,8 +96,8 @@ class SolverOptions(BaseModel):
         "148-150 deg, the lightest arm to swing); runners carry the elbow near a right angle")
     compiled: Literal["never", "cached", "compile"] = Field(
         "cached", description="the larger node functions' derivatives as compiled C (solver.compiled, 4-20x "
-        "faster than CasADi's virtual machine): 'cached' uses them when the cache holds them for this model, "
-        "subject and options, 'compile' compiles them first if not (about 1 min on 2 cores for lower26, once), "
+        "faster than CasADi's virtual machine): 'cached' uses them when the cache holds them for this model (any subject), "
+        "'compile' compiles them first if not (about 1 min on 2 cores for lower26, once), "
         "'never' always uses the virtual machine. Same derivatives either way")
     jit: bool = Field(False, description="deprecated (kept so stored requests stay valid): true is "
                       "compiled='compile'")

@@ -29,17 +29,39 @@ def cache(tmp_path, monkeypatch):
     return tmp_path
 
 
-def test_cache_key_follows_the_node_functions(cache):
-    """The key changes with what the node functions contain (the body, the model) and not with what
-    they do not (speed and step timing, the sampling grid): a speed sweep of one subject reuses one
-    compilation, another subject cannot load a library built for different segment parameters."""
+def test_cache_key_is_one_per_model(cache):
+    """The body's numbers are an input of the NLP's node functions (solver.params), so the key -- the
+    code -- is the same for every subject, speed, step length and grid of a model: one compilation serves
+    them all.  Another model is other code."""
     base = _built("cached")[0]
     assert base.compiled_used is False and len(base.compiled_key) == 32
-    assert _built("cached", speed_mps=3.0, step_length_m=1.1)[0].compiled_key == base.compiled_key
-    assert _built("cached", options={"n_samples": 61})[0].compiled_key == base.compiled_key
-    for other in ({"height_m": 1.60}, {"mass_kg": 60.0}, {"backpack_kg": 10.0}, {"sex": "female"}):
-        assert _built("cached", **other)[0].compiled_key != base.compiled_key, other
+    for other in ({"speed_mps": 3.0, "step_length_m": 1.1}, {"options": {"n_samples": 61}}, {"height_m": 1.60},
+                  {"mass_kg": 60.0}, {"sex": "female"}, {"backpack_kg": 20.0},
+                  {"height_m": 1.90, "mass_kg": 95.0, "sex": "female", "backpack_kg": 10.2}):
+        assert _built("cached", **other)[0].compiled_key == base.compiled_key, other
+    assert _built("cached", preset="paper-fullbody")[0].compiled_key != base.compiled_key
     assert _built("never")[0].compiled_key is None
+
+
+@pytest.mark.parametrize("subject", [{}, {"height_m": 1.60, "mass_kg": 52.0, "sex": "female", "backpack_kg": 20.0}])
+def test_parametric_node_functions_are_the_numeric_ones(subject):
+    """With this subject's numbers as input, the NLP's node functions (built from the parametric
+    skeleton) give what the numeric ones (built from the skeleton itself, used for the results) give:
+    the pelvis motion, the joint torques and the ground wrench of the stance-rooted support node."""
+    tr = Transcription(_problem("never", **subject))
+    rng = np.random.default_rng(11)
+    nj = tr.nj
+    qj, qdj, qddj = rng.uniform(-0.4, 0.4, nj), rng.uniform(-2, 2, nj), rng.uniform(-20, 20, nj)
+    a3, prm = np.array([0.2, -1.0, 3.0]), np.array([0.3, 0.05, 0.02])
+    ref = dict(zip(tr.f_sup.name_out(), (np.array(v).ravel() for v in tr.f_sup(qj, qdj, qddj, a3, prm))))
+    th = tr.theta_value
+    kin = [np.array(v).ravel() for v in tr.g_sup_kin(qj, qdj, qddj, a3, prm, th)]
+    for got, want in zip(kin, (ref["q"][:6], ref["qd"][:6], ref["qdd"][:6])):
+        assert np.allclose(got, want, rtol=1e-12, atol=1e-12)
+    tau, fm = (np.array(v).ravel() * tr.weight for v in tr.g_sup_dyn(*kin, qj, qdj, qddj, th))
+    assert np.allclose(tau, ref["tau"], rtol=1e-10, atol=1e-9)
+    assert np.allclose(fm, np.concatenate([ref["grf"], ref["m_o"]]), rtol=1e-10, atol=1e-9)
+    assert tr.weight == pytest.approx(tr.sk.total_mass * 9.81) and np.isfinite(th).all()
 
 
 def test_compile_functions_builds_once_and_checks(cache):

@@ -112,12 +112,12 @@ def test_cancel_during_the_nlp_build_is_honoured_by_the_solver(service_factory):
     the worker is building the NLP is honoured by the solver's own check at the next build stage
     (``solve(should_stop=...)``): the job ends ``cancelled`` with ``User_Requested_Stop``, before Ipopt
     ever started, within the longest build stage of this problem plus polling (the derivative construction,
-    ~2.5 s on an idle core), and no process was killed."""
+    a few seconds), and no process was killed.  The full-body model: its build (~8 s on an idle core) is
+    long enough to land in (lower26's is ~2 s since the guess's fit got cheap, 2026-12-15)."""
     s = service_factory(cancel_grace_s=60).start()
-    # into the imports / the transcription, the derivatives, nlpsol or the guess (the whole build of this
-    # problem is ~3-4 s on an idle core, most of it the imports and the guess's fit)
+    # into the imports / the transcription, the derivatives, nlpsol or the guess
     for delay in (0.0, 1.0, 2.0):
-        job = s.submit(tiny(2000))
+        job = s.submit({**tiny(2000), "preset": "paper-fullbody"})
         s.wait(job["id"], lambda j: j["status"] == "running" and "/" not in (j["worker"] or "/"),
                what="the worker process")
         if delay == 0.0:  # the solver process runs below the API's CPU priority (worker_nice, default 10)
@@ -151,15 +151,16 @@ def test_hard_wall_time_kill(service_factory):
     assert "hard kill" in end["error"]["detail"] and end["attempts"] == 1 and not end["result_available"]
 
 
-@pytest.mark.parametrize("cap_mb", [150, 600])
-def test_memory_cap(service_factory, cap_mb):
-    """An address-space cap below what the problem needs (~0.9 GB).  At 600 MB CasADi's derivative
-    construction fails with ``std::bad_alloc`` (caught in the worker); at 150 MB the worker process dies of
-    an allocation it cannot catch (OpenBLAS gives up and exits; the supervisor reads it on the worker's
+@pytest.mark.parametrize("cap_mb,preset", [(150, "paper-normal"), (500, "paper-fullbody")])
+def test_memory_cap(service_factory, cap_mb, preset):
+    """An address-space cap below what the problem needs (the full-body tiny job peaks at ~1.0 GB of
+    address space, lower26's at ~0.65 GB).  At 500 MB CasADi's derivative construction of the full-body
+    node functions fails with ``std::bad_alloc`` (caught in the worker); at 150 MB the worker process dies
+    of an allocation it cannot catch (OpenBLAS gives up and exits; the supervisor reads it on the worker's
     stderr).  Either way the job fails at once with reason ``memory_limit`` naming the cap and its value,
     and is not retried."""
     s = service_factory(job_memory_mb=cap_mb).start()
-    job = s.submit(tiny(3))
+    job = s.submit({**tiny(3), "preset": preset})
     end = s.wait_terminal(job["id"])
     assert end["status"] == "failed" and end["error"]["reason"] == "memory_limit", end
     assert end["error"]["limit_mb"] == cap_mb
