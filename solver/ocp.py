@@ -592,7 +592,7 @@ class Transcription:
         o = self.problem.options
         mode = "compile" if o.jit else o.compiled
         big = [g for g in groups if g.fn.n_instructions() >= compiled.MIN_INSTRUCTIONS]
-        self.compiled_key, self.compiled_used = None, False
+        self.compiled_key, self.compiled_used, self.compiled_error = None, False, None
         if mode == "never" or not big:
             return None
         self.compiled_key = key = compiled.cache_key((g.name, g.n_var, g.fn) for g in big)
@@ -600,9 +600,12 @@ class Transcription:
         got = compiled.load(key, names)
         if got is None and mode == "compile":
             fns = [f for g in big for f in derivative_functions(g)[1:]]
-            got = compiled.compile_functions(key, fns)
-            for f in fns:  # the compiled code against CasADi's virtual machine, once per compilation
-                compiled.check(got[f.name()], f)
+            try:
+                got = compiled.compile_functions(key, fns)
+                for f in fns:  # the compiled code against CasADi's virtual machine, once per compilation
+                    compiled.check(got[f.name()], f)
+            except (OSError, RuntimeError) as e:   # no C compiler, a full disk, a mismatch: the VM, said so
+                got, self.compiled_error = None, f"{type(e).__name__}: {e}"[:500]
         self.compiled_used = got is not None
         self._compiled = got
         return got

@@ -257,7 +257,7 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop, mu_i
         "worst_constraint": worst, "build_time_s": build_time, "solve_time_s": solve_time,
         "n_variables": int(len(x)), "n_constraints": int(len(gv)), "versions": _versions(),
         # whether the node derivatives ran as compiled code from the cache (solver.compiled) or in CasADi's VM
-        "compiled": {"used": bool(tr.compiled_used), "key": tr.compiled_key},
+        "compiled": {"used": bool(tr.compiled_used), "key": tr.compiled_key, "error": tr.compiled_error},
     }
     return Solution(problem, success, status, data["solver"]["iterations"], data["solver"]["objective"] or math.nan,
                     viol, build_time, solve_time, data)

@@ -118,3 +118,15 @@ def test_compiled_derivatives_are_casadis(cache):
     assert runs[0].objective == pytest.approx(runs[1].objective, rel=1e-9)
     qa, qb = (np.array(r.data["trajectory"]["q"]) for r in runs)
     assert np.max(np.abs(qa - qb)) < 1e-8
+
+
+def test_no_compiler_means_the_virtual_machine_said_so(cache, monkeypatch):
+    """``compiled='compile'`` where gcc cannot run (a slim container, a full disk): the solve goes on with
+    the virtual machine's derivatives and the result says why."""
+    def no_gcc(*a, **k):
+        raise FileNotFoundError(2, "No such file or directory", "gcc")
+    monkeypatch.setattr(compiled.subprocess, "run", no_gcc)
+    tr, out = _built("compile")
+    assert tr.compiled_used is False and "FileNotFoundError" in tr.compiled_error and "gcc" in tr.compiled_error
+    assert "hess_lag" in out[-1]
+    assert not list((cache / "compiled").glob("[0-9a-f]*/*.so"))

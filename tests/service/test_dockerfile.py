@@ -32,6 +32,9 @@ def test_the_image_serves_on_all_interfaces_with_its_data_on_the_volume():
     assert env.get("RUNPREDICT_HOST") == "0.0.0.0"
     assert env.get("RUNPREDICT_DATA_DIR") == "/data" and "VOLUME /data" in text
     assert re.search(r'CMD \["runpredict", "serve"\]', text)
+    assert env.get("RUNPREDICT_CACHE_DIR", "").startswith("/data/")   # compiled code kept on the volume
+    assert re.search(r"apt-get install[^\n]* gcc", text)                # ... and a compiler to make it
     settings = (ROOT / "service" / "settings.py").read_text()
-    for name in env:
-        assert name.removeprefix("RUNPREDICT_").lower() in settings, name
+    solver_env = (ROOT / "solver" / "compiled.py").read_text()
+    for name in env:   # every variable set is one the service (or the solver's cache) reads
+        assert name.removeprefix("RUNPREDICT_").lower() in settings or f'"{name}"' in solver_env, name
