@@ -145,7 +145,7 @@ def cmd_serve(a) -> int:
 def _precompile(settings) -> None:
     """``runpredict compile`` of each preset in ``settings.precompile``, one after the other, in a
     detached background process at nice 19 (a cache hit takes a second; a miss about a minute per
-    lower26 preset, ~10 min for paper-fullbody, on 2 cores).  Its output goes to DATA_DIR/precompile.log.
+    lower26 preset, ~6 min for paper-fullbody, on 2 cores).  Its output goes to DATA_DIR/precompile.log.
     Solves started before it finishes use CASADI's virtual machine (the same derivatives, slower)."""
     presets = [p for p in settings.precompile.split(",") if p]
     if not presets:
