@@ -19,8 +19,9 @@ half of CPU for lower26 (``-O0`` compiles 3x faster but runs only ~1.5x faster t
   library per function, written to a temporary directory and renamed into place when all are built
   (atomic: a reader sees all of them or none), a lock file so that concurrent solvers compile once.
 * **check**: after compiling, every compiled function is evaluated once at a reproducible random point
-  and compared with the virtual machine's value of the same SX function (relative 1e-9); a mismatch is an
-  error, never a silently different gradient.  ``tests/test_compiled.py`` checks the loaded derivatives
+  and compared with the virtual machine's value of the same SX function (relative 1e-9); a mismatch
+  removes the library (:func:`discard`) and the solve runs in the VM with ``solver.compiled.error`` saying
+  why, never with a silently different gradient.  ``tests/test_compiled.py`` checks the loaded derivatives
   of a solve against the virtual machine's too.
 """
 from __future__ import annotations
@@ -96,6 +97,12 @@ def load(key: str, names: Sequence[str]) -> Optional[dict]:
         return {n: ca.external(n, str(d / f"{n}.so")) for n in names}
     except RuntimeError:   # an unreadable library (a truncated copy, another architecture): not cached
         return None
+
+
+def discard(key: str) -> None:
+    """Removes the libraries of ``key`` from the cache (after a failed :func:`check`)."""
+    with _lock(key):
+        shutil.rmtree(_dir(key), ignore_errors=True)
 
 
 @contextlib.contextmanager

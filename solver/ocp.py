@@ -602,8 +602,12 @@ class Transcription:
             fns = [f for g in big for f in derivative_functions(g)[1:]]
             try:
                 got = compiled.compile_functions(key, fns)
-                for f in fns:  # the compiled code against CasADi's virtual machine, once per compilation
-                    compiled.check(got[f.name()], f)
+                try:
+                    for f in fns:  # the compiled code against CasADi's virtual machine, once per compilation
+                        compiled.check(got[f.name()], f)
+                except RuntimeError:
+                    compiled.discard(key)
+                    raise
             except (OSError, RuntimeError) as e:   # no C compiler, a full disk, a mismatch: the VM, said so
                 got, self.compiled_error = None, f"{type(e).__name__}: {e}"[:500]
         self.compiled_used = got is not None

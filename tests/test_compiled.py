@@ -130,3 +130,11 @@ def test_no_compiler_means_the_virtual_machine_said_so(cache, monkeypatch):
     assert tr.compiled_used is False and "FileNotFoundError" in tr.compiled_error and "gcc" in tr.compiled_error
     assert "hess_lag" in out[-1]
     assert not list((cache / "compiled").glob("[0-9a-f]*/*.so"))
+
+
+def test_discard_removes_a_library(cache):
+    x = ca.SX.sym("x", 2)
+    compiled.compile_functions("d" * 32, [ca.Function("toy2_jac", [x], [ca.jacobian(ca.exp(x), x)])])
+    assert compiled.load("d" * 32, ["toy2_jac"]) is not None
+    compiled.discard("d" * 32)
+    assert compiled.load("d" * 32, ["toy2_jac"]) is None
