@@ -84,6 +84,21 @@ def test_export_endpoint_returns_the_export_of_the_stored_result(svc, fmt):
         assert "model.osim" in zipfile.ZipFile(io.BytesIO(r.content)).namelist()
 
 
+def test_export_command_fetches_a_jobs_export(svc, tmp_path):
+    """``runpredict export FORMAT --job ID`` writes what the export endpoint serves; a job without a
+    result, a missing source and an unreachable service are clear errors."""
+    from runpredict.cli import main as cli_main
+    jid = svc.jobs["normal"]["id"]
+    out = tmp_path / "n.bvh"
+    assert cli_main(["export", "bvh", "--job", jid, "--url", svc.url, "--fps", "30", "--out", str(out)]) == 0
+    assert out.read_bytes() == svc.client.get(f"/v1/jobs/{jid}/export/bvh", params={"fps": 30, "unit": "cm"}).content
+    assert cli_main(["export", "csv", "--job", svc.jobs["cancelled"]["id"], "--url", svc.url,
+                     "--out", str(tmp_path / "c.csv")]) == 2
+    assert not (tmp_path / "c.csv").exists()
+    assert cli_main(["export", "csv", "--out", str(tmp_path / "x.csv")]) == 2            # neither file nor job
+    assert cli_main(["export", "csv", "--job", jid, "--url", "http://127.0.0.1:9", "--out", str(tmp_path / "y.csv")]) == 1
+
+
 def test_export_options_and_errors(svc):
     jid = svc.jobs["normal"]["id"]
     bvh = svc.client.get(f"/v1/jobs/{jid}/export/bvh", params={"fps": 30, "unit": "m"})
