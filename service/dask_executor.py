@@ -174,6 +174,7 @@ class DaskExecutor:
         self.client = None
         self.last_error: Optional[str] = None
         self.cancel_kill_after_s = settings.cancel_grace_s + CANCEL_KILL_MARGIN_S
+        self.cluster_threads = 0                  # solver threads of the cluster, as last seen (_capacity)
 
     # ------------------------------------------------------------ lifecycle
     def start(self) -> None:
@@ -191,6 +192,11 @@ class DaskExecutor:
     def running_pids(self) -> list[int]:
         with self.lock:
             return [f.pid for f in self.flights.values() if f.pid is not None]
+
+    def capacity(self) -> int:
+        """The cluster's solver threads as last seen by the claim loop (``/readyz``, ``/metrics``: under
+        Dask the solves run there, not on this replica's cores); 0 before it first reached the scheduler."""
+        return self.cluster_threads
 
     def in_flight(self) -> int:
         with self.lock:
@@ -283,6 +289,7 @@ class DaskExecutor:
         may then wait there briefly, its lease renewed by us)."""
         c = self.client
         total = sum(c.nthreads().values())
+        self.cluster_threads = total
         with self.lock:
             mine = {f.key for f in self.flights.values()}
         busy = count_runpredict_tasks(c.processing()) | mine

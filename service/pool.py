@@ -106,6 +106,10 @@ class WorkerPool:
         with self.lock:
             return [s.proc.pid for s in self.slots]
 
+    def capacity(self) -> int:
+        """Solver processes this replica runs at once (``/readyz``, ``/metrics``)."""
+        return self.settings.workers
+
     def stop(self, grace_s: Optional[float] = None) -> None:
         """No new claims; running attempts finish within ``grace_s`` or are handed back to the queue."""
         grace_s = self.settings.shutdown_grace_s if grace_s is None else grace_s

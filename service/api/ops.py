@@ -29,8 +29,8 @@ def readyz(request: Request):
         checks["database"] = "ok"
     except Exception:
         checks["database"] = "unreachable"
-    want = request.app.state.settings.workers
-    checks["workers"] = ("ok" if pool is None or pool.alive() else "stopped") if want else "none configured"
+    want = request.app.state.settings.workers if pool is None else pool.capacity()
+    checks["workers"] = ("ok" if pool is None or pool.alive() else "stopped") if want or pool else "none configured"
     if checks["database"] != "ok" or checks["workers"] == "stopped":
         return problem_response(503, "Service unavailable", f"not ready: {checks}", "not-ready", "/readyz",
                                 checks=checks)
@@ -50,8 +50,9 @@ class _JobCollector:
             g.add_metric([s], n)
         yield g
         yield GaugeMetricFamily("runpredict_queue_depth", "jobs waiting for a worker", value=counts["queued"])
-        yield GaugeMetricFamily("runpredict_workers", "configured solver worker processes (this replica)",
-                                value=self.app.state.settings.workers)
+        yield GaugeMetricFamily("runpredict_workers", "solver slots: this replica's worker processes, or the "
+                                "Dask cluster's threads with executor dask",
+                                value=pool.capacity() if pool else self.app.state.settings.workers)
         yield GaugeMetricFamily("runpredict_workers_busy", "solver worker processes running (this replica)",
                                 value=len(pool.running_pids()) if pool else 0)
         secs = sorted(store.solve_seconds())

@@ -143,6 +143,12 @@ def test_cancel_through_the_other_replica_stops_the_dask_task(cluster, pg_url, s
     a, b = replicas(service_factory, pg_url, cluster)
     job = b.submit(tiny(5000))
     j = a.wait(job["id"], lambda j: solving_pid(j) is not None, timeout=120, what="Ipopt progress")
+    # the replicas report the cluster's solver threads (two workers of one thread), not their own cores
+    for s_ in (a, b):
+        ready = s_.client.get("/readyz").json()
+        assert ready["status"] == "ready" and ready["workers"] == 2 and ready["checks"]["workers"] == "ok", ready
+        assert "runpredict_workers 2.0" in s_.client.get("/metrics").text
+    assert sum(s_.client.get("/readyz").json()["busy"] for s_ in (a, b)) == 1   # whichever replica claimed it
     r = a.client.post(f"/v1/jobs/{job['id']}:cancel")
     assert r.status_code == 202 and r.json()["cancel_requested"], r.text
     end = b.wait_terminal(job["id"], timeout=10)  # the API promises 2 s; this bound only guards liveness
