@@ -157,7 +157,7 @@ def _precompile(settings) -> None:
     subprocess.Popen([sys.executable, "-c", code, *presets], stdout=log, stderr=subprocess.STDOUT,
                      stdin=subprocess.DEVNULL, start_new_session=True, preexec_fn=lambda: os.nice(19))
     log.close()
-    print(f"runpredict serve: compiling the node derivatives of {', '.join(presets)} in the background if not "
+    print(f"runpredict: compiling the node derivatives of {', '.join(presets)} in the background if not "
           f"cached (log: {settings.data_dir / 'precompile.log'})", file=sys.stderr, flush=True)
 
 
@@ -184,6 +184,12 @@ def cmd_worker(a) -> int:
         pass
     argv = [dask, "worker", a.scheduler, "--nthreads", "1", "--nworkers", str(own.nworkers), *extra]
     print("runpredict worker: " + " ".join(argv), file=sys.stderr, flush=True)
+    # the solves run here: compile this machine's cache like `serve` does (RUNPREDICT_PRECOMPILE)
+    from .settings import Settings
+    try:
+        _precompile(Settings())
+    except ValueError as e:   # pragma: no cover - a settings error is the service's to report, not the worker's
+        print(f"runpredict worker: no precompile ({e})", file=sys.stderr, flush=True)
     os.execv(dask, argv)
 
 
