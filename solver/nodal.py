@@ -57,13 +57,22 @@ def _blockdiag(M, ncol):
     return ca.diagcat(*ca.horzsplit(M, ncol))
 
 
+def _stacked(gr: NodeGroup):
+    u = gr.fn.sx_in()
+    return u, ca.vertcat(*[ca.vec(o) for o in gr.fn.call(u)])
+
+
+def value_function(gr: NodeGroup) -> ca.Function:
+    """The group's node function with its outputs stacked (``<name>_y``)."""
+    u, y = _stacked(gr)
+    return ca.Function(f"{gr.name}_y", u, [y])
+
+
 def derivative_functions(gr: NodeGroup) -> tuple[ca.Function, ca.Function, ca.Function]:
-    """The group's node function with its outputs stacked (``<name>_y``), its Jacobian with respect to
-    the variable inputs (``<name>_jac``) and the Hessian of ``mu^T y`` with respect to them
-    (``<name>_hess``, the multipliers ``mu`` an extra last input): SX Functions of one node."""
-    fn = gr.fn
-    u = fn.sx_in()
-    y = ca.vertcat(*[ca.vec(o) for o in fn.call(u)])
+    """:func:`value_function`, the Jacobian with respect to the variable inputs (``<name>_jac``) and the
+    Hessian of ``mu^T y`` with respect to them (``<name>_hess``, the multipliers ``mu`` an extra last
+    input): SX Functions of one node."""
+    u, y = _stacked(gr)
     uvar = ca.vertcat(*[ca.vec(v) for v in u[:gr.n_var]])
     mu = ca.SX.sym("mu", y.numel())
     return (ca.Function(f"{gr.name}_y", u, [y]),
@@ -88,9 +97,7 @@ def build_nodal(x: ca.MX, groups: Sequence[NodeGroup],
         # the node function itself stays in the virtual machine (CasADi differentiates it through the
         # NLP expression, e.g. for the bound multipliers after a solve); its derivatives may be compiled
         if f"{gr.name}_jac" in compiled and f"{gr.name}_hess" in compiled:
-            u_ = fn.sx_in()
-            F = ca.Function(f"{gr.name}_y", u_, [ca.vertcat(*[ca.vec(o) for o in fn.call(u_)])])
-            FJ, FH = compiled[f"{gr.name}_jac"], compiled[f"{gr.name}_hess"]
+            F, FJ, FH = value_function(gr), compiled[f"{gr.name}_jac"], compiled[f"{gr.name}_hess"]
         else:
             F, FJ, FH = derivative_functions(gr)
         u = fn.sx_in()

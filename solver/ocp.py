@@ -132,12 +132,10 @@ class Transcription:
         self.knots_f = bspline.clamped_knots(self.nf)
         self.foot_r, self.foot_l = sk.feet["right"], sk.feet["left"]
         self.sole = Sole(self.foot_r.ankle_height, self.foot_r.heel_x, self.foot_r.ball_x)
-        # numeric node functions (results, evaluate), then the NLP's node functions from the same code
-        # with the body's numbers as an input (solver.params): one compiled code per model
-        self.theta = None
-        self._build_node_functions()
-        numeric = (self.sk, self.foot_r, self.foot_l, self.sole, self.weight, self.f_sup, self.f_fl,
-                   self.points_sup, self.points_fl)
+        self._compiled, self._node_jac = None, {}
+        # the node functions are built once, with the body's numbers as their last input (solver.params:
+        # one compiled NLP code per model); the results' f_sup / f_fl have this subject's numbers bound
+        numeric = (self.sk, self.foot_r, self.foot_l, self.sole, self.weight)
         psk, P = parametric_skeleton(sk)
         self.theta, self.theta_value = P.vector, P.numeric
         self.sk, self.foot_r, self.foot_l = psk, psk.feet["right"], psk.feet["left"]
@@ -147,8 +145,8 @@ class Transcription:
             self._build_node_functions()
             self._build_nlp_node_functions()
         finally:
-            (self.sk, self.foot_r, self.foot_l, self.sole, self.weight, self.f_sup, self.f_fl,
-             self.points_sup, self.points_fl) = numeric
+            self.sk, self.foot_r, self.foot_l, self.sole, self.weight = numeric
+        self.f_sup, self.f_fl = self._bind_body(self.f_sup), self._bind_body(self.f_fl)
 
     # ---------------------------------------------------------------------------------------------
     def _foot_points(self, foot):
@@ -212,7 +210,6 @@ class Transcription:
 
     def _build_node_functions(self):
         sk, nj, W = self.sk, self.nj, self.weight
-        o = self.problem.options
         qj, qdj, qddj = ca.SX.sym("qj", nj), ca.SX.sym("qdj", nj), ca.SX.sym("qddj", nj)
         a3 = ca.SX.sym("alpha", 3)
         prm = ca.SX.sym("prm", 3)
@@ -252,14 +249,11 @@ class Transcription:
         com_d, _ = time_derivatives(com, ca.vertcat(x, prm), ca.vertcat(xd, ca.DM.zeros(3)),
                                     ca.vertcat(xdd, ca.DM.zeros(3)))
         self.n_g_contact = g_contact.numel()
-        opts = {}   # (the NLP's derivative functions are compiled, if at all, by solver.compiled)
-        th_in, th_nm = self._theta_input()
         self.f_sup = ca.Function(
-            "support_node", [qj, qdj, qddj, a3, prm, *th_in],
+            "support_node", [qj, qdj, qddj, a3, prm, self.theta],
             [q, qd, qdd, tau[6:], F, M, g_contact, heights, com, com_d, contact_w],
-            ["qj", "qdj", "qddj", "alpha", "prm", *th_nm],
-            ["q", "qd", "qdd", "tau", "grf", "m_o", "g_contact", "heights", "com", "com_d", "contact"],
-            opts)
+            ["qj", "qdj", "qddj", "alpha", "prm", "theta"],
+            ["q", "qd", "qdd", "tau", "grf", "m_o", "g_contact", "heights", "com", "com_d", "contact"])
 
         # ---- flight: ballistic COM, pelvis translation in closed form
         th, thd, thdd = ca.SX.sym("th", 3), ca.SX.sym("thd", 3), ca.SX.sym("thdd", 3)
@@ -276,14 +270,19 @@ class Transcription:
         tau_f, F_f, M_f = inverse_dynamics(sk, qf, qdf, qddf)
         heights_f = self._heights(qf, self.points_fl)
         self.f_fl = ca.Function(
-            "flight_node", [th, thd, thdd, qj, qdj, qddj, c_to, v_to, tt, *th_in],
+            "flight_node", [th, thd, thdd, qj, qdj, qddj, c_to, v_to, tt, self.theta],
             [qf, qdf, qddf, tau_f[6:], tau_f[3:6] / W, heights_f, F_f, M_f],
-            ["th", "thd", "thdd", "qj", "qdj", "qddj", "c_to", "v_to", "tt", *th_nm],
-            ["q", "qd", "qdd", "tau", "rot_residual", "heights", "grf", "m_o"], opts)
+            ["th", "thd", "thdd", "qj", "qdj", "qddj", "c_to", "v_to", "tt", "theta"],
+            ["q", "qd", "qdd", "tau", "rot_residual", "heights", "grf", "m_o"])
 
     def _theta_input(self):
-        """``([theta], ["theta"])`` while the parametric node functions are built, else ``([], [])``."""
-        return ([self.theta], ["theta"]) if self.theta is not None else ([], [])
+        """``([theta], ["theta"])``: the last input of every node function and its name."""
+        return [self.theta], ["theta"]
+
+    def _bind_body(self, f: ca.Function) -> ca.Function:
+        """``f`` without its last input, the body's numbers, which are this subject's."""
+        ins = f.sx_in()[:-1]
+        return ca.Function(f.name(), ins, f.call([*ins, ca.DM(self.theta_value)]), f.name_in()[:-1], f.name_out())
 
     def node_constants(self, K: int) -> list:
         """The constant last input of every NLP node function over ``K`` nodes: the body's numbers."""
@@ -618,13 +617,12 @@ class Transcription:
         """The Jacobian of node function ``g_<name>`` with respect to all its inputs but the body's
         numbers (the last), as the NLP uses it:
         compiled when :meth:`build` loaded it from the cache, else an SX Function (built once)."""
-        got = (getattr(self, "_compiled", None) or {}).get(f"{name}_jac")
+        got = (self._compiled or {}).get(f"{name}_jac")
         if got is None:
-            cache = self.__dict__.setdefault("_node_jac", {})
-            if name not in cache:
+            if name not in self._node_jac:
                 fn = getattr(self, f"g_{name}")
-                cache[name] = derivative_functions(NodeGroup(name, fn, [], fn.n_in() - 1))[1]   # not theta
-            got = cache[name]
+                self._node_jac[name] = derivative_functions(NodeGroup(name, fn, [], fn.n_in() - 1))[1]  # not theta
+            got = self._node_jac[name]
         return got
 
     def _build_nlp_node_functions(self):

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from solver import compiled
+from solver.dynamics import inverse_dynamics
 from solver.ocp import Transcription
 from solver.problem import RunningProblem, SolverOptions
 from solver.solve import solve
@@ -46,8 +47,9 @@ def test_cache_key_is_one_per_model(cache):
 @pytest.mark.parametrize("subject", [{}, {"height_m": 1.60, "mass_kg": 52.0, "sex": "female", "backpack_kg": 20.0}])
 def test_parametric_node_functions_are_the_numeric_ones(subject):
     """With this subject's numbers as input, the NLP's node functions (built from the parametric
-    skeleton) give what the numeric ones (built from the skeleton itself, used for the results) give:
-    the pelvis motion, the joint torques and the ground wrench of the stance-rooted support node."""
+    skeleton) give what the results' node functions (the same code, numbers bound) and the numeric
+    skeleton's own inverse dynamics give: the pelvis motion, the joint torques and the ground wrench of
+    the stance-rooted support node."""
     tr = Transcription(_problem("never", **subject))
     rng = np.random.default_rng(11)
     nj = tr.nj
@@ -61,6 +63,12 @@ def test_parametric_node_functions_are_the_numeric_ones(subject):
     tau, fm = (np.array(v).ravel() * tr.weight for v in tr.g_sup_dyn(*kin, qj, qdj, qddj, th))
     assert np.allclose(tau, ref["tau"], rtol=1e-10, atol=1e-9)
     assert np.allclose(fm, np.concatenate([ref["grf"], ref["m_o"]]), rtol=1e-10, atol=1e-9)
+    # the numeric skeleton itself (no symbols), at the same state
+    q, qd, qdd = (np.concatenate([k, j]) for k, j in zip(kin, (qj, qdj, qddj)))
+    tau_n, F_n, M_n = (np.array(ca.DM(v)).ravel() for v in inverse_dynamics(tr.sk, ca.DM(q), ca.DM(qd), ca.DM(qdd),
+                                                                          contact_link=tr.foot_r.link))
+    assert np.allclose(tau, tau_n[6:], rtol=1e-10, atol=1e-9)
+    assert np.allclose(fm, np.concatenate([F_n, M_n]), rtol=1e-10, atol=1e-9)
     assert tr.weight == pytest.approx(tr.sk.total_mass * 9.81) and np.isfinite(th).all()
 
 
