@@ -446,10 +446,15 @@ def test_offline_html_plays_from_a_file_with_no_server(svc, browser, no_console_
         page.wait_for_timeout(350)
     assert any(b > a for a, b in zip(seen, seen[1:])), seen   # it plays by itself
     screenshot(page, "offline-page")
-    one = assert_runner_drawn(scene_image(page, "offline-1"), "offline page")
-    page.wait_for_timeout(700)
-    two = assert_runner_drawn(scene_image(page, "offline-2"), "offline page, later")
-    assert changed_fraction(one, two) > 0.2, changed_fraction(one, two)  # the body itself moves
+    # the body itself moves.  Pictures a fixed interval apart can alias with the loop (a 0.7 s wait once
+    # landed on the same pose of the looping stride, CI 2026-12-15): take a few at uneven intervals and ask
+    # that some two of them differ
+    shots = []
+    for i, wait in enumerate((0, 170, 260, 410)):
+        page.wait_for_timeout(wait)
+        shots.append(assert_runner_drawn(scene_image(page, f"offline-{i + 1}"), f"offline page, picture {i + 1}"))
+    changes = [changed_fraction(a, b) for i, a in enumerate(shots) for b in shots[i + 1:]]
+    assert max(changes) > 0.2, changes
     page.close()
 
 
