@@ -260,6 +260,20 @@ def time_value(page) -> float:
     return float(field(page, "Time (s)"))
 
 
+def checkbox(page, label: str):
+    return page.locator(f"xpath=//label[normalize-space(.)='{label}']/../../..//input").last
+
+
+def set_time(page, t: float) -> None:
+    """Type a time into the time box and wait until the page shows it (paused)."""
+    set_field(page, "Time (s)", t)
+    for _ in range(40):
+        if time_value(page) == pytest.approx(t, abs=1e-3):
+            return
+        page.wait_for_timeout(250)
+    assert time_value(page) == pytest.approx(t, abs=1e-3)
+
+
 def scene_nodes(page, *expand) -> set:
     """Open viser's scene tree (configuration panel), expand ``expand``, return the node names shown."""
     page.locator("button.mantine-ActionIcon-root").first.click()
@@ -510,4 +524,37 @@ def test_failed_job_without_result_says_so(svc, browser, no_console_errors):
     assert "failed (worker_lost" in banner.inner_text()
     screenshot(page, "failed-no-result")
     assert "/world" not in scene_nodes(page)  # nothing drawn: no ground, no runner
+    page.close()
+
+
+# ---------------------------------------------------------------------------------------------- controls
+def trunk_x(page, name: str) -> float:
+    """Mean column of the trunk's pixels in the 3D picture (the runner drawn, with its backpack)."""
+    m = assert_runner_drawn(scene_image(page, name), name)
+    return float(np.nonzero(m["trunk"])[1].mean())
+
+
+def test_toggling_camera_follow_while_paused_redraws_at_once(svc, browser, no_console_errors):
+    """Paused in the second stride, unticking "Camera follows" shows the runner where it has run to, and
+    ticking it again brings it back (the checkbox once took effect only at the next change of time)."""
+    from web.playback.motion import Motion
+    job = svc.jobs["backpack"]
+    m = Motion(svc.client.get(f"/v1/jobs/{job['id']}/result").json(), n_strides=3)
+    page = open_playback(browser, svc, "follow-toggle", job["id"])
+    page.locator(".rp-banner").filter(has_text="NOT CONVERGED").wait_for(timeout=30_000)
+    set_time(page, round(1.3 * m.T, 3))
+    page.wait_for_timeout(1500)
+    followed = trunk_x(page, "follow-toggle-on")
+    for follow, far in ((False, True), (True, False)):
+        box = checkbox(page, "Camera follows")
+        box.check() if follow else box.uncheck()
+        xs = []
+        for _ in range(10):
+            page.wait_for_timeout(700)
+            xs.append(trunk_x(page, f"follow-toggle-{'on' if follow else 'off'}"))
+            if (xs[-1] - followed > 100) == far:
+                break
+        assert (xs[-1] - followed > 100) == far, (f"follow {'on' if follow else 'off'}: trunk at x {xs} "
+                                                  f"(following: {followed:.0f})")
+    assert abs(xs[-1] - followed) < 10
     page.close()

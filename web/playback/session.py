@@ -139,6 +139,7 @@ class Session:
         self.job_dd.on_update(lambda e: e.client is not None and self._pick_job())
         self.cmp_dd.on_update(lambda e: e.client is not None and self._pick_compare())
         self.joint_dd.on_update(lambda e: self._plots(force=True))
+        self.follow.on_update(lambda e: e.client is not None and self._refollow())
         self.fig14.on_click(lambda e: self.figure14())
 
     def _refresh_lists(self) -> None:
@@ -345,6 +346,11 @@ class Session:
         if force_plots or now - self.last_plot > PLOT_PERIOD_S:
             self.last_plot = now
             self._plots()
+
+    def _refollow(self) -> None:
+        """Toggling "Camera follows" redraws now, not at the next change of time (paused, that may be never)."""
+        with self.lock:
+            self._render(force_plots=False)
 
     def _follow(self, x: float) -> None:
         """Keep the runner in view: move the world back by the distance run (the camera stays)."""
