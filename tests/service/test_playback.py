@@ -264,6 +264,12 @@ def checkbox(page, label: str):
     return page.locator(f"xpath=//label[normalize-space(.)='{label}']/../../..//input").last
 
 
+def pick(page, label: str, option: str) -> None:
+    """Choose ``option`` in the dropdown labelled ``label`` (a Mantine Select: its visible input opens it)."""
+    page.locator(f"xpath=//label[normalize-space(.)='{label}']/../../..//input[not(@type='hidden')]").click()
+    page.get_by_role("option", name=option, exact=True).click()
+
+
 def set_time(page, t: float) -> None:
     """Type a time into the time box and wait until the page shows it (paused)."""
     set_field(page, "Time (s)", t)
@@ -272,6 +278,32 @@ def set_time(page, t: float) -> None:
             return
         page.wait_for_timeout(250)
     assert time_value(page) == pytest.approx(t, abs=1e-3)
+
+
+def legends(page) -> dict:
+    """Plot title -> the curve labels of its legend (uPlot's .u-title and .u-legend; the checkboxes of the
+    joints carry the same names, so a label is looked for in a legend only)."""
+    return {k: [lbl for lbl, _ in v] for k, v in legend_colours(page).items()}
+
+
+def legend_colours(page) -> dict:
+    """Plot title -> [(curve label, its marker's colour)]."""
+    return page.evaluate("""() => Object.fromEntries([...document.querySelectorAll('.uplot')].map(p => [
+        p.querySelector('.u-title')?.innerText, [...p.querySelectorAll('.u-legend .u-series')].map(r => [
+            r.querySelector('.u-label').innerText, r.querySelector('.u-marker').style.borderColor])]))""")
+
+
+def wait_legends(page, pred, what: str, timeout_s: float = 20.0) -> dict:
+    t0 = time.monotonic()
+    while True:
+        seen = legends(page)
+        if pred(seen):
+            return seen
+        assert time.monotonic() - t0 < timeout_s, f"plots never showed {what}: {seen}"
+        page.wait_for_timeout(300)
+
+
+ANGLES, TORQUES, GRF = "Joint angles (deg)", "Joint torques (N m)", "Ground reaction force (body weights)"
 
 
 def scene_nodes(page, *expand) -> set:
@@ -415,8 +447,8 @@ def test_second_tab_gets_its_own_scene_and_compare_opens_figure_14(svc, browser,
     assert time_value(one) > 0.0 and time_value(two) == 0.0  # playing in one tab does not move the other
     assert "/world/ghost/segments" in scene_nodes(two, "/world", "/world/ghost")
     assert "/world/ghost" not in scene_nodes(one, "/world")
-    assert two.get_by_text("lumbar_extension (compare)").count() >= 1   # both jobs' curves in the plots
-    assert two.get_by_text("thoracic_rotation", exact=True).count() >= 1
+    angles = wait_legends(two, lambda g: "lumbar_extension (compare)" in g.get(ANGLES, []), "the compared job")[ANGLES]
+    assert "thoracic_rotation" in angles          # both jobs' curves in the plots
     screenshot(two, "compare-figure14")
     assert_runner_drawn(scene_image(two, "compare-figure14-scene"), "compare", pack=False)
     one.close()
@@ -557,4 +589,62 @@ def test_toggling_camera_follow_while_paused_redraws_at_once(svc, browser, no_co
         assert (xs[-1] - followed > 100) == far, (f"follow {'on' if follow else 'off'}: trunk at x {xs} "
                                                   f"(following: {followed:.0f})")
     assert abs(xs[-1] - followed) < 10
+    page.close()
+
+
+def test_several_joints_are_plotted_together(svc, browser, no_console_errors):
+    """Joints ticked in "Choose joints" are plotted together (angles; torques of the actuated ones, each
+    joint in the same colour in both), the dropdown still picks a group, at most ten joints at a time,
+    and the Figure 14 button still shows the spine."""
+    from web.playback.plots import CUSTOM, GROUPS, SPINE
+    n = svc.jobs["normal"]["id"]
+    page = open_playback(browser, svc, "joints", n)
+    page.locator(".rp-banner").filter(has_text="NOT CONVERGED").wait_for(timeout=30_000)
+    wait_legends(page, lambda g: g.get(ANGLES) == [*SPINE, "now"], "the spine angles (the first group)")
+    page.get_by_text("Choose joints (tick several)").click()
+    checkbox(page, "knee_angle_r").wait_for(state="visible", timeout=10_000)
+    assert all(checkbox(page, d).is_checked() for d in SPINE) and not checkbox(page, "knee_angle_r").is_checked()
+    # a group from the dropdown ticks its joints
+    pick(page, "Joint angles", "Knees")
+    wait_legends(page, lambda g: g.get(ANGLES) == ["knee_angle_r", "knee_angle_l", "now"], "the knees")
+    assert checkbox(page, "knee_angle_l").is_checked() and not checkbox(page, "lumbar_extension").is_checked()
+    # tick more: each one's curve; pelvis_tilt has no actuator, so no torque curve
+    for d in ("hip_flexion_r", "ankle_angle_l", "pelvis_tilt"):
+        checkbox(page, d).check()
+    chosen = ["knee_angle_r", "knee_angle_l", "hip_flexion_r", "ankle_angle_l", "pelvis_tilt"]
+    seen = wait_legends(page, lambda g: g.get(ANGLES) == [*chosen, "now"], f"the angles of {chosen}")
+    assert seen[TORQUES] == [*chosen[:-1], "now"], seen
+    assert field(page, "Joint angles") == CUSTOM
+    colours = legend_colours(page)
+    angle_c, torque_c = dict(colours[ANGLES]), dict(colours[TORQUES])
+    assert len({angle_c[d] for d in chosen}) == len(chosen), colours      # one colour each
+    assert all(torque_c[d] == angle_c[d] for d in chosen[:-1]), colours   # the same joint, the same colour
+    screenshot(page, "joints-ticked")
+    # untick one: its curves go
+    checkbox(page, "knee_angle_l").uncheck()
+    seen = wait_legends(page, lambda g: "knee_angle_l" not in g.get(ANGLES, ["knee_angle_l"]), "knee_angle_l gone")
+    assert seen[ANGLES] == ["knee_angle_r", "hip_flexion_r", "ankle_angle_l", "pelvis_tilt", "now"], seen
+    assert "knee_angle_l" not in seen[TORQUES]
+    # ten at most: the six hip DOF and four more, then an eleventh is refused
+    pick(page, "Joint angles", "Hips (both, 3 axes)")
+    hips = list(GROUPS["Hips (both, 3 axes)"])
+    wait_legends(page, lambda g: g.get(ANGLES) == [*hips, "now"], "the hips")
+    more = ["knee_angle_r", "knee_angle_l", "ankle_angle_r", "ankle_angle_l"]
+    for d in more:
+        checkbox(page, d).check()
+    wait_legends(page, lambda g: g.get(ANGLES) == [*hips, *more, "now"], "ten joints")
+    checkbox(page, "mtp_angle_r").click()
+    page.get_by_text("at most 10 joints at a time").wait_for(timeout=10_000)
+    for _ in range(20):
+        if not checkbox(page, "mtp_angle_r").is_checked():
+            break
+        page.wait_for_timeout(250)
+    assert not checkbox(page, "mtp_angle_r").is_checked()
+    assert legends(page)[ANGLES] == [*hips, *more, "now"]
+    # the Figure 14 button: the spine again, beside the backpack job's
+    page.get_by_role("button", name="Figure 14: spine angles, normal vs backpack").click()
+    seen = wait_legends(page, lambda g: "lumbar_extension (compare)" in g.get(ANGLES, []), "Figure 14")
+    assert [lbl for lbl in seen[ANGLES] if "(compare)" not in lbl] == [*SPINE, "now"], seen
+    assert all(checkbox(page, d).is_checked() for d in SPINE) and not checkbox(page, "hip_flexion_r").is_checked()
+    assert field(page, "Joint angles") == "Spine (paper Fig. 14)"
     page.close()

@@ -6,6 +6,10 @@ The cursor is a series of its own, on its own y scale fixed to [0, 1]: the curso
 times into the shared x array (uPlot series share x), the cursor series is 0 (the plot's bottom edge)
 everywhere but 1 at the middle copy, which draws a vertical line; every curve is interpolated at the
 inserted x so that it stays continuous.  (No NaN anywhere: uPlot's auto range does not skip NaN.)
+
+The angle and torque plots show the same chosen joints (a list of DOF names: a group, one DOF, or any
+ticked set), each joint in the same colour in both; a chosen DOF without an actuator (the pelvis
+orientation) has an angle curve and no torque curve.
 """
 from __future__ import annotations
 
@@ -31,20 +35,36 @@ GROUPS = {
     "Pelvis orientation": ("pelvis_tilt", "pelvis_list", "pelvis_rotation"),
 }
 FIG14 = "Spine (paper Fig. 14)"
+CUSTOM = "(the joints ticked below)"
+MAX_JOINTS = len(PALETTE)   # one colour each
 TRANSLATIONS = ("pelvis_tx", "pelvis_ty", "pelvis_tz")
 
 
+def rotational_dofs(motion: Motion) -> list[str]:
+    return [d for d in motion.st.dof_names if d not in TRANSLATIONS]
+
+
 def joint_choices(motion: Motion) -> list[str]:
-    """Dropdown entries: the groups whose DOF the model has, then every rotational DOF by name."""
+    """Dropdown entries: the groups whose DOF the model has, then every rotational DOF by name, then the
+    entry that stands for a ticked set."""
     names = set(motion.st.dof_names)
     groups = [g for g, dofs in GROUPS.items() if all(d in names for d in dofs)]
-    return groups + [d for d in motion.st.dof_names if d not in TRANSLATIONS]
+    return groups + rotational_dofs(motion) + [CUSTOM]
 
 
 def selected_dofs(choice: str, motion: Motion) -> list[str]:
     if choice in GROUPS:
         return [d for d in GROUPS[choice] if d in motion.st.dof_names]
     return [choice] if choice in motion.st.dof_names else []
+
+
+def choice_for(dofs, motion: Motion) -> str:
+    """The dropdown entry that names exactly ``dofs`` (a group in any order, or one DOF), else CUSTOM."""
+    if dofs:
+        for c in joint_choices(motion):
+            if c != CUSTOM and set(selected_dofs(c, motion)) == set(dofs):
+                return c
+    return CUSTOM
 
 
 def _pct(motion: Motion) -> np.ndarray:
@@ -80,8 +100,9 @@ def _series(labels_colors, dashed):
     return tuple(s)
 
 
-def curves(kind: str, motion: Motion, choice: str, cursor_pct: float, ghost: Motion | None = None):
-    """(data, series, title) for a uPlot of ``kind`` in ``("angles", "torques", "grf")``."""
+def curves(kind: str, motion: Motion, dofs, cursor_pct: float, ghost: Motion | None = None):
+    """(data, series, title) for a uPlot of ``kind`` in ``("angles", "torques", "grf")``; ``dofs`` the
+    chosen joints (DOF names) of the angle and torque plots."""
     x = _pct(motion)
     entries = []  # (label, color, dashed, x-grid, y)
     jobs = [(motion, False, "")] + ([(ghost, True, " (compare)")] if ghost is not None else [])
@@ -95,7 +116,6 @@ def curves(kind: str, motion: Motion, choice: str, cursor_pct: float, ghost: Mot
                     entries.append((f"{s} {cname}{tag}", PALETTE[(si * 3 + ci) % len(PALETTE)], dashed, mx, y))
         title = "Ground reaction force (body weights)"
     else:
-        dofs = selected_dofs(choice, motion)
         for m, dashed, tag in jobs:
             mx = x if m is motion else _pct(m)
             names = m.st.dof_names
@@ -112,7 +132,8 @@ def curves(kind: str, motion: Motion, choice: str, cursor_pct: float, ghost: Mot
                 entries.append((f"{d}{tag}", PALETTE[k % len(PALETTE)], dashed, mx, y))
         title = "Joint angles (deg)" if kind == "angles" else "Joint torques (N m)"
     if not entries:
-        entries.append(("(no actuated DOF in this selection)", "#999999", False, x, np.zeros_like(x)))
+        why = ("(no joint chosen)" if not dofs else "(no actuated DOF in this selection)")
+        entries.append((why, "#999999", False, x, np.zeros_like(x)))
     xs, ys, cur = _with_cursor(x, [(e[3], e[4]) for e in entries], cursor_pct)
     data = (xs, *ys, cur)
     series = _series([(e[0], e[1]) for e in entries], [e[2] for e in entries])

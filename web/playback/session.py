@@ -7,7 +7,9 @@ stride), the stride number and % of stride beside them, speed 0.1x-2x, number of
 camera follow, the current phase (support right/left, flight), a job selector, and the job to compare
 (a ghost runner, phase-aligned: at the same % of stride, carried forward at the main runner's speed).
 Plots (a panel docked on the right): joint angles of the chosen joints, their torques, and the ground
-reaction force components in body weights, with a cursor at the current % of stride.
+reaction force components in body weights, with a cursor at the current % of stride.  The joints are a
+group or one DOF from the dropdown, or any set (up to ten, one colour each) ticked in the folder under
+it; viser 1.1 has no multi-select, and the dropdown then reads "(the joints ticked below)".
 """
 from __future__ import annotations
 
@@ -90,6 +92,9 @@ class Session:
         self.last_plot = 0.0
         self.last_poll = time.monotonic()
         self.choices: dict[str, str] = {}
+        self.dofs: list[str] = []            # the joints of the angle and torque plots
+        self.joint_boxes: dict = {}          # DOF name -> its checkbox (for the loaded model)
+        self.joint_folder = None
         self._build_gui()
         if selection.error and not selection.job:
             self.banner.content = banner_html(None, selection.error)
@@ -127,6 +132,7 @@ class Session:
         self.plot_tab = self.panel.add_tab("Plots")
         with self.plot_tab:
             self.joint_dd = gui.add_dropdown("Joint angles", (plots.FIG14,), initial_value=plots.FIG14, order=0)
+            self.joint_folder = gui.add_folder("Choose joints (tick several)", expand_by_default=False, order=0.5)
         self.p_handles = {}
         self.panel.dock_right()
         self.panel.set_width(460)
@@ -138,7 +144,7 @@ class Session:
         self.n_strides.on_update(lambda e: e.client is not None and self._set_strides(int(self.n_strides.value)))
         self.job_dd.on_update(lambda e: e.client is not None and self._pick_job())
         self.cmp_dd.on_update(lambda e: e.client is not None and self._pick_compare())
-        self.joint_dd.on_update(lambda e: self._plots(force=True))
+        self.joint_dd.on_update(lambda e: e.client is not None and self._choose(self.joint_dd.value))
         self.follow.on_update(lambda e: e.client is not None and self._refollow())
         self.fig14.on_click(lambda e: self.figure14())
 
@@ -191,8 +197,10 @@ class Session:
             self.world = add_ground(self.client.scene, m)
             self.runner = RunnerNodes(self.client.scene, m)
             self.joint_dd.options = tuple(plots.joint_choices(m))
-            self.joint_dd.value = plots_choice if plots_choice in self.joint_dd.options else (
-                self.joint_dd.value if self.joint_dd.value in self.joint_dd.options else self.joint_dd.options[0])
+            self._joint_boxes(m)
+            keep = [d for d in self.dofs if d in self.joint_boxes]   # the same joints, if this model has them
+            self._set_dofs(plots.selected_dofs(plots_choice, m) if plots_choice in self.joint_dd.options
+                           else keep or plots.selected_dofs(self.joint_dd.options[0], m), replot=False)
             self.time.max = round(m.duration, 3)
             self.time.step = 0.001
             self.t = 0.0
@@ -235,8 +243,48 @@ class Session:
                 "Figure 14", "no job " + ("without" if loaded else "with") + " a backpack to compare with: submit "
                 + ("paper-normal" if loaded else "paper-backpack") + " first", color="yellow", auto_close_seconds=8.0)
             return
-        self.joint_dd.value = plots.FIG14
+        self._set_dofs(plots.selected_dofs(plots.FIG14, self.motion), replot=False)
         self.set_compare(other.id)
+
+    # ------------------------------------------------------------------ joints of the plots
+    def _joint_boxes(self, m: Motion) -> None:
+        """One checkbox per rotational DOF of the loaded model (rebuilt when a job of another model is
+        loaded)."""
+        names = plots.rotational_dofs(m)
+        if list(self.joint_boxes) == names:
+            return
+        gui = self.client.gui
+        for box in self.joint_boxes.values():
+            box.remove()
+        with self.joint_folder:
+            self.joint_boxes = {d: gui.add_checkbox(d, d in self.dofs) for d in names}
+        for d, box in self.joint_boxes.items():
+            box.on_update(lambda e, d=d: e.client is not None and self._tick_joint(d, bool(e.target.value)))
+
+    def _set_dofs(self, dofs, replot: bool = True) -> None:
+        """Plot these joints; the checkboxes and the dropdown say so."""
+        with self.lock:
+            self.dofs = list(dict.fromkeys(dofs))
+            for d, box in self.joint_boxes.items():
+                box.value = d in self.dofs
+            if self.motion is not None:
+                self.joint_dd.value = plots.choice_for(self.dofs, self.motion)
+            if replot:
+                self._plots()
+
+    def _choose(self, choice: str) -> None:
+        """A dropdown entry picked in the browser: its joints (the custom entry keeps the ticked ones)."""
+        if self.motion is not None and choice != plots.CUSTOM:
+            self._set_dofs(plots.selected_dofs(choice, self.motion))
+
+    def _tick_joint(self, dof: str, on: bool) -> None:
+        with self.lock:
+            if on and dof not in self.dofs and len(self.dofs) >= plots.MAX_JOINTS:
+                self.joint_boxes[dof].value = False
+                self.client.add_notification("Joints", f"at most {plots.MAX_JOINTS} joints at a time: untick one "
+                                             "first", color="yellow", auto_close_seconds=6.0)
+                return
+            self._set_dofs(self.dofs + [dof] if on else [d for d in self.dofs if d != dof])
 
     def _pick_job(self) -> None:
         jid = self.choices.get(self.job_dd.value)
@@ -363,9 +411,8 @@ class Session:
         if m is None:
             return
         pct = m.percent(self.t)
-        choice = self.joint_dd.value
         for order, kind in enumerate(("angles", "torques", "grf"), start=1):
-            data, series, title = plots.curves(kind, m, choice, pct, self.ghost_motion)
+            data, series, title = plots.curves(kind, m, self.dofs, pct, self.ghost_motion)
             h = self.p_handles.get(kind)
             if h is not None and h.series == series and h.title == title:
                 h.data = data
