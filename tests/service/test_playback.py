@@ -560,10 +560,175 @@ def test_failed_job_without_result_says_so(svc, browser, no_console_errors):
 
 
 # ---------------------------------------------------------------------------------------------- controls
+PLOT_AREAS_JS = """() => [...document.querySelectorAll('.uplot')].map(p => {
+    const e = Object.values(window.__viserTestpoints.uplots).find(e => e.chart.root === p);
+    const b = e.chart.bbox, r = window.devicePixelRatio;
+    return {title: p.querySelector('.u-title')?.innerText, left: b.left / r, width: b.width / r, height: b.height / r};
+})"""
+
+
+def plot_cursors(page, name: str) -> dict:
+    """Plot title -> where its time cursor is drawn: the column of the plot's canvas with the most dark
+    grey pixels (the cursor is the only near-black line: curves are coloured, grid and axes light), the
+    number of them, and the plot area (uPlot's bbox, through viser's test hook ``__viserTestpoints``)."""
+    from PIL import Image
+    out = {}
+    for k, area in enumerate(page.evaluate(PLOT_AREAS_JS)):
+        path = ARTIFACTS / f"{name}-plot{k}.png"
+        page.locator(".uplot").nth(k).locator("canvas").screenshot(path=str(path))
+        img = np.asarray(Image.open(path).convert("RGB")).astype(int)
+        dark = (img.max(axis=2) < 100) & (np.ptp(img, axis=2) < 20)
+        counts = dark.sum(axis=0)
+        col = int(np.argmax(counts))
+        out[area["title"]] = dict(area, col=col, dark=int(counts[col]))
+    return out
+
+
+def test_plot_cursors_are_at_the_current_percent_of_stride(svc, browser, no_console_errors):
+    """Paused at two typed times (in the second stride): in each of the three plots the vertical cursor
+    line is drawn where the plot's x axis has that time's % of stride, so it moves with the time."""
+    from web.playback.motion import Motion
+    job = svc.jobs["backpack"]
+    m = Motion(svc.client.get(f"/v1/jobs/{job['id']}/result").json(), n_strides=3)
+    page = open_playback(browser, svc, "cursor", job["id"])
+    page.locator(".rp-banner").filter(has_text="NOT CONVERGED").wait_for(timeout=30_000)
+    wait_legends(page, lambda g: {ANGLES, TORQUES, GRF} <= set(g), "the three plots")
+    cols = {}
+    for frac in (0.3, 0.7):
+        t = round(m.T * (1 + frac), 3)
+        set_time(page, t)
+        pct = m.percent(t)
+        want = lambda c: c["left"] + pct / 100 * c["width"]  # noqa: E731
+        t0 = time.monotonic()
+        while True:  # the software-rendered page may show the new plots a few frames late
+            seen = plot_cursors(page, f"cursor-{round(100 * frac)}")
+            if all(abs(c["col"] - want(c)) <= 3 for c in seen.values()) or time.monotonic() - t0 > 20:
+                break
+            page.wait_for_timeout(500)
+        assert set(seen) == {ANGLES, TORQUES, GRF}, seen
+        for title, c in seen.items():
+            assert c["dark"] >= 0.8 * c["height"], f"{title}: no cursor line at {pct:.1f} % ({c})"
+            assert abs(c["col"] - want(c)) <= 3, f"{title}: cursor at x {c['col']}, {pct:.1f} % is {want(c):.1f}"
+        cols[frac] = {title: c["col"] for title, c in seen.items()}
+    for title in cols[0.3]:
+        assert cols[0.7][title] - cols[0.3][title] > 0.3 * seen[title]["width"], (title, cols)
+    page.close()
+
+
+def clock_rate(page, seconds: float) -> float:
+    """Playback seconds per wall second while it plays: a straight line fitted to the time box read over
+    ``seconds`` of wall time (each reading lags a little; the fit evens that out)."""
+    readings = []
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < seconds:
+        readings.append((time.monotonic() - t0, time_value(page)))
+        page.wait_for_timeout(150)
+    w, v = np.array(readings).T
+    assert len(w) >= 4 and v[-1] > v[0], readings
+    return float(np.polyfit(w, v, 1)[0])
+
+
+def test_playback_speed_scales_the_clock(svc, browser, no_console_errors):
+    """At 2x the playback clock runs about four times as fast as at 0.5x (ten strides, no loop: no
+    wrap-around inside a measurement)."""
+    job = svc.jobs["backpack"]
+    page = open_playback(browser, svc, "speed", job["id"])
+    page.locator(".rp-banner").filter(has_text="NOT CONVERGED").wait_for(timeout=30_000)
+    set_field(page, "Strides", 10)
+    for _ in range(40):
+        if field(page, "Stride").startswith("stride 1/10"):
+            break
+        page.wait_for_timeout(250)
+    assert field(page, "Stride").startswith("stride 1/10")
+    checkbox(page, "Loop").uncheck()
+    rates = {}
+    for speed in (2.0, 0.5):
+        set_field(page, "Speed (x)", speed)
+        page.wait_for_timeout(500)
+        set_time(page, 0.0)
+        page.get_by_role("button", name="Play").click()
+        page.wait_for_timeout(300)
+        rates[speed] = clock_rate(page, 2.5)    # 2x: ~5 s of the 6.7 s of ten strides
+        page.get_by_role("button", name="Pause").click()
+        page.wait_for_timeout(800)
+    assert rates[0.5] > 0 and 2.0 < rates[2.0] / rates[0.5] < 8.0, rates
+    page.close()
+
+
+def test_loop_wraps_around_and_without_loop_it_stops_at_the_end(svc, browser, no_console_errors):
+    from web.playback.motion import Motion
+    job = svc.jobs["backpack"]
+    end = round(Motion(svc.client.get(f"/v1/jobs/{job['id']}/result").json(), n_strides=3).duration, 3)
+    page = open_playback(browser, svc, "loop", job["id"])
+    page.locator(".rp-banner").filter(has_text="NOT CONVERGED").wait_for(timeout=30_000)
+    play_pause = page.get_by_role("button", name=re.compile("^(Play|Pause)$"))
+    assert checkbox(page, "Loop").is_checked()
+    # loop on: from just before the end it goes on from the start, still playing
+    set_time(page, round(end - 0.2, 3))
+    play_pause.click()
+    seen = []
+    for _ in range(60):
+        seen.append(time_value(page))
+        if seen[-1] < end - 0.4:
+            break
+        page.wait_for_timeout(250)
+    assert seen[-1] < end - 0.4, f"with loop on the time never wrapped past {end}: {seen}"
+    assert play_pause.inner_text() == "Pause"
+    play_pause.click()
+    page.wait_for_timeout(800)
+    assert play_pause.inner_text() == "Play"
+    # loop off: it runs to the end and stops there
+    checkbox(page, "Loop").uncheck()
+    start = round(end - 0.3, 3)
+    set_time(page, start)
+    play_pause.click()
+    seen = []
+    for _ in range(60):
+        seen.append(time_value(page))
+        if play_pause.inner_text() == "Play":
+            break
+        page.wait_for_timeout(250)
+    assert play_pause.inner_text() == "Play", f"without loop it did not stop: {seen}"
+    assert min(seen) >= start - 1e-3, seen       # never wrapped
+    page.wait_for_timeout(1000)
+    assert time_value(page) == pytest.approx(end, abs=1e-3) and play_pause.inner_text() == "Play"
+    # Play at the end starts over
+    play_pause.click()
+    page.wait_for_timeout(1000)
+    assert time_value(page) < end - 0.3 and play_pause.inner_text() == "Pause"
+    play_pause.click()
+    page.close()
+
+
 def trunk_x(page, name: str) -> float:
     """Mean column of the trunk's pixels in the 3D picture (the runner drawn, with its backpack)."""
     m = assert_runner_drawn(scene_image(page, name), name)
     return float(np.nonzero(m["trunk"])[1].mean())
+
+
+def test_camera_follow_keeps_the_runner_in_place(svc, browser, no_console_errors):
+    """Paused at uneven times over more than a stride (never a whole stride apart: the same pose): with
+    "Camera follows" the trunk stays at the same place in the picture; without, it runs to the right (+x)."""
+    from web.playback.motion import Motion
+    job = svc.jobs["backpack"]
+    m = Motion(svc.client.get(f"/v1/jobs/{job['id']}/result").json(), n_strides=3)
+    page = open_playback(browser, svc, "follow", job["id"])
+    page.locator(".rp-banner").filter(has_text="NOT CONVERGED").wait_for(timeout=30_000)
+    times = [round(f * m.T, 3) for f in (0.1, 0.35, 0.55, 0.8, 1.3)]
+    xs = {}
+    for follow in (True, False):
+        box = checkbox(page, "Camera follows")
+        box.check() if follow else box.uncheck()
+        xs[follow] = []
+        for t in times:
+            set_time(page, t)
+            page.wait_for_timeout(1500)  # the software-rendered page shows updates a few frames late
+            xs[follow].append(trunk_x(page, f"follow-{'on' if follow else 'off'}-{t}"))
+    on, off = np.array(xs[True]), np.array(xs[False])
+    assert np.ptp(on) < 25, f"camera follows, yet the trunk moved across the picture: {on}"
+    assert np.all(np.diff(off) > 0) and off[-1] - off[0] > max(100, 4 * np.ptp(on)), \
+        f"camera still, yet the trunk did not run across the picture: {off} (following: {on})"
+    page.close()
 
 
 def test_toggling_camera_follow_while_paused_redraws_at_once(svc, browser, no_console_errors):
