@@ -628,6 +628,18 @@ def clock_rate(page, seconds: float) -> float:
     return float(np.polyfit(w, v, 1)[0])
 
 
+def pause(page) -> None:
+    """Click Play/Pause until it shows "Play" (a click that lands just after the playback stopped by itself
+    at the end, before the page shows it, restarts it)."""
+    play_pause = page.get_by_role("button", name=re.compile("^(Play|Pause)$"))
+    for _ in range(4):
+        if play_pause.inner_text() == "Play":
+            break
+        play_pause.click()
+        page.wait_for_timeout(600)
+    assert play_pause.inner_text() == "Play"
+
+
 def test_playback_speed_scales_the_clock(svc, browser, no_console_errors):
     """At 2x the playback clock runs about four times as fast as at 0.5x (ten strides, no loop: no
     wrap-around inside a measurement)."""
@@ -648,9 +660,8 @@ def test_playback_speed_scales_the_clock(svc, browser, no_console_errors):
         set_time(page, 0.0)
         page.get_by_role("button", name="Play").click()
         page.wait_for_timeout(300)
-        rates[speed] = clock_rate(page, 2.5)    # 2x: ~5 s of the 6.7 s of ten strides
-        page.get_by_role("button", name="Pause").click()
-        page.wait_for_timeout(800)
+        rates[speed] = clock_rate(page, 1.8)    # 2x: ~4 s of the 6.7 s of ten strides
+        pause(page)
     assert rates[0.5] > 0 and 2.0 < rates[2.0] / rates[0.5] < 8.0, rates
     page.close()
 
