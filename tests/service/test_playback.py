@@ -270,6 +270,39 @@ def pick(page, label: str, option: str) -> None:
     page.get_by_role("option", name=option, exact=True).click()
 
 
+def play_pause(page):
+    return page.get_by_role("button", name=re.compile("^(Play|Pause)$"))
+
+
+def wait_label(page, want: str, timeout_s: float = 10.0) -> bool:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        if play_pause(page).inner_text() == want:
+            return True
+        page.wait_for_timeout(100)
+    return False
+
+
+def play(page) -> None:
+    """Click "Play" and wait until the page shows it playing (on a loaded machine the label follows a
+    click by a second or more: a second click before that toggles it back)."""
+    play_pause(page).click()
+    assert wait_label(page, "Pause"), "the playback did not start"
+
+
+def pause(page) -> None:
+    """Click "Pause" and wait until it shows "Play", and stays so.  A click that lands just after the
+    playback stopped by itself at the end (before the page showed it) restarts it: then once more."""
+    for _ in range(3):
+        if play_pause(page).inner_text() == "Pause":
+            play_pause(page).click()
+        if wait_label(page, "Play"):
+            page.wait_for_timeout(1000)
+            if play_pause(page).inner_text() == "Play":
+                return
+    raise AssertionError("the playback does not pause")
+
+
 def set_time(page, t: float) -> None:
     """Type a time into the time box and wait until the page shows it (paused)."""
     set_field(page, "Time (s)", t)
@@ -350,30 +383,22 @@ def test_live_playback_of_an_unconverged_job_plays(svc, browser, no_console_erro
     assert time_value(page) == 0.0
     page.locator("xpath=//label[normalize-space(.)='Loop']/../../..//input").uncheck()  # no wrap-around here
     set_field(page, "Speed (x)", 0.5)  # the 2 s of three strides take 4 s: a busy machine reads t1, t2 before the end
-    page.get_by_role("button", name="Play").click()
+    play(page)
     page.wait_for_timeout(700)
     t1 = time_value(page)
     page.wait_for_timeout(700)
     t2 = time_value(page)
-    play_pause = page.get_by_role("button", name=re.compile("^(Play|Pause)$"))
-    # pause (at the end, without loop, it stops by itself: a click that lands just after that restarts
-    # it, so click until it shows "Play")
-    for _ in range(4):
-        if play_pause.inner_text() == "Play":
-            break
-        play_pause.click()
-        page.wait_for_timeout(600)
-    assert play_pause.inner_text() == "Play"
+    pause(page)  # (at the end, without loop, it stops by itself)
     assert 0.0 < t1 < t2 < 2.0, (t1, t2)
     screenshot(page, "live-after-play-page")
     # while it plays (looping: a screenshot here takes seconds; each software-rendered frame is 0.3-0.5 s
     # of motion), the body is drawn with the backpack: a body updated one frame later than the other
     # nodes trailed them by up to a metre
     page.locator("xpath=//label[normalize-space(.)='Loop']/../../..//input").check()
-    page.get_by_role("button", name="Play").click()
+    play(page)
     page.wait_for_timeout(1000)
     assert_runner_drawn(scene_image(page, "live-playing"), "while playing")
-    page.get_by_role("button", name="Pause").click()
+    pause(page)
     page.wait_for_timeout(1200)  # the software-rendered page shows updates a few frames late
     assert_runner_drawn(scene_image(page, "live-after-play"), "paused after playing")
     t3 = time_value(page)
@@ -531,10 +556,10 @@ def test_converged_job_plays_and_unfinished_jobs_say_so(svc, browser, no_console
     screenshot(page, "converged-page")
     assert_runner_drawn(scene_image(page, "converged-paused"), "converged, t = 0", pack=False)
     assert field(page, "Phase") == "support right"
-    page.get_by_role("button", name="Play").click()
+    play(page)
     page.wait_for_timeout(1500)
     assert time_value(page) > 0.0
-    page.get_by_role("button", name="Pause").click()
+    pause(page)
     page.wait_for_timeout(1500)
     assert_runner_drawn(scene_image(page, "converged-after-play"), "converged, after play", pack=False)
     page.close()
@@ -628,18 +653,6 @@ def clock_rate(page, seconds: float) -> float:
     return float(np.polyfit(w, v, 1)[0])
 
 
-def pause(page) -> None:
-    """Click Play/Pause until it shows "Play" (a click that lands just after the playback stopped by itself
-    at the end, before the page shows it, restarts it)."""
-    play_pause = page.get_by_role("button", name=re.compile("^(Play|Pause)$"))
-    for _ in range(4):
-        if play_pause.inner_text() == "Play":
-            break
-        play_pause.click()
-        page.wait_for_timeout(600)
-    assert play_pause.inner_text() == "Play"
-
-
 def test_playback_speed_scales_the_clock(svc, browser, no_console_errors):
     """At 2x the playback clock runs about four times as fast as at 0.5x (ten strides, no loop: no
     wrap-around inside a measurement)."""
@@ -658,8 +671,7 @@ def test_playback_speed_scales_the_clock(svc, browser, no_console_errors):
         set_field(page, "Speed (x)", speed)
         page.wait_for_timeout(500)
         set_time(page, 0.0)
-        page.get_by_role("button", name="Play").click()
-        page.wait_for_timeout(300)
+        play(page)
         rates[speed] = clock_rate(page, 1.8)    # 2x: ~4 s of the 6.7 s of ten strides
         pause(page)
     assert rates[0.5] > 0 and 2.0 < rates[2.0] / rates[0.5] < 8.0, rates
@@ -672,11 +684,11 @@ def test_loop_wraps_around_and_without_loop_it_stops_at_the_end(svc, browser, no
     end = round(Motion(svc.client.get(f"/v1/jobs/{job['id']}/result").json(), n_strides=3).duration, 3)
     page = open_playback(browser, svc, "loop", job["id"])
     page.locator(".rp-banner").filter(has_text="NOT CONVERGED").wait_for(timeout=30_000)
-    play_pause = page.get_by_role("button", name=re.compile("^(Play|Pause)$"))
     assert checkbox(page, "Loop").is_checked()
+    set_field(page, "Speed (x)", 0.5)   # slow enough for a loaded machine to see each state
     # loop on: from just before the end it goes on from the start, still playing
     set_time(page, round(end - 0.2, 3))
-    play_pause.click()
+    play(page)
     seen = []
     for _ in range(60):
         seen.append(time_value(page))
@@ -684,30 +696,27 @@ def test_loop_wraps_around_and_without_loop_it_stops_at_the_end(svc, browser, no
             break
         page.wait_for_timeout(250)
     assert seen[-1] < end - 0.4, f"with loop on the time never wrapped past {end}: {seen}"
-    assert play_pause.inner_text() == "Pause"
-    play_pause.click()
-    page.wait_for_timeout(800)
-    assert play_pause.inner_text() == "Play"
-    # loop off: it runs to the end and stops there
+    assert play_pause(page).inner_text() == "Pause"
+    pause(page)
+    # loop off: it runs to the end and stops there (1.2 s of playing)
     checkbox(page, "Loop").uncheck()
-    start = round(end - 0.3, 3)
+    start = round(end - 0.6, 3)
     set_time(page, start)
-    play_pause.click()
+    play(page)
     seen = []
-    for _ in range(60):
+    for _ in range(80):
         seen.append(time_value(page))
-        if play_pause.inner_text() == "Play":
+        if play_pause(page).inner_text() == "Play":
             break
         page.wait_for_timeout(250)
-    assert play_pause.inner_text() == "Play", f"without loop it did not stop: {seen}"
+    assert wait_label(page, "Play", 1.0), f"without loop it did not stop: {seen}"
     assert min(seen) >= start - 1e-3, seen       # never wrapped
     page.wait_for_timeout(1000)
-    assert time_value(page) == pytest.approx(end, abs=1e-3) and play_pause.inner_text() == "Play"
+    assert time_value(page) == pytest.approx(end, abs=1e-3) and play_pause(page).inner_text() == "Play"
     # Play at the end starts over
-    play_pause.click()
-    page.wait_for_timeout(1000)
-    assert time_value(page) < end - 0.3 and play_pause.inner_text() == "Pause"
-    play_pause.click()
+    play(page)
+    assert time_value(page) < end - 0.3
+    pause(page)
     page.close()
 
 
