@@ -293,7 +293,7 @@ def play(page) -> None:
 def pause(page) -> None:
     """Click "Pause" and wait until it shows "Play", and stays so.  A click that lands just after the
     playback stopped by itself at the end (before the page showed it) restarts it: then once more."""
-    for _ in range(3):
+    for _ in range(5):
         if play_pause(page).inner_text() == "Pause":
             play_pause(page).click()
         if wait_label(page, "Play"):
@@ -640,23 +640,27 @@ def test_plot_cursors_are_at_the_current_percent_of_stride(svc, browser, no_cons
     page.close()
 
 
-def clock_rate(page, seconds: float) -> float:
-    """Playback seconds per wall second while it plays: a straight line fitted to the time box read over
-    ``seconds`` of wall time (each reading lags a little; the fit evens that out)."""
+def clock_rate(page, seconds: float, duration: float) -> float:
+    """Playback seconds per wall second while it plays (looping over ``duration``): a straight line fitted
+    to the time box read over ``seconds`` of wall time, a wrap-around undone (each reading lags a frame or
+    so; the fit evens that out).  Readings are well under a loop apart, so each drop is one wrap."""
     readings = []
     t0 = time.monotonic()
     while time.monotonic() - t0 < seconds:
         readings.append((time.monotonic() - t0, time_value(page)))
         page.wait_for_timeout(150)
     w, v = np.array(readings).T
-    assert len(w) >= 4 and v[-1] > v[0], readings
+    v = v + duration * np.concatenate([[0], np.cumsum(np.diff(v) < 0)])
+    assert len(w) >= 3 and v[-1] > v[0], readings
     return float(np.polyfit(w, v, 1)[0])
 
 
 def test_playback_speed_scales_the_clock(svc, browser, no_console_errors):
-    """At 2x the playback clock runs about four times as fast as at 0.5x (ten strides, no loop: no
-    wrap-around inside a measurement)."""
+    """At 2x the playback clock runs about four times as fast as at 0.5x (ten strides, looping: no stop at
+    the end, where a Pause click that lands just after it restarts the playback)."""
+    from web.playback.motion import Motion
     job = svc.jobs["backpack"]
+    duration = Motion(svc.client.get(f"/v1/jobs/{job['id']}/result").json(), n_strides=10).duration
     page = open_playback(browser, svc, "speed", job["id"])
     page.locator(".rp-banner").filter(has_text="NOT CONVERGED").wait_for(timeout=30_000)
     set_field(page, "Strides", 10)
@@ -664,15 +668,14 @@ def test_playback_speed_scales_the_clock(svc, browser, no_console_errors):
         if field(page, "Stride").startswith("stride 1/10"):
             break
         page.wait_for_timeout(250)
-    assert field(page, "Stride").startswith("stride 1/10")
-    checkbox(page, "Loop").uncheck()
+    assert field(page, "Stride").startswith("stride 1/10") and checkbox(page, "Loop").is_checked()
     rates = {}
     for speed in (2.0, 0.5):
         set_field(page, "Speed (x)", speed)
         page.wait_for_timeout(500)
         set_time(page, 0.0)
         play(page)
-        rates[speed] = clock_rate(page, 1.8)    # 2x: ~4 s of the 6.7 s of ten strides
+        rates[speed] = clock_rate(page, 3.0, round(duration, 3))
         pause(page)
     assert rates[0.5] > 0 and 2.0 < rates[2.0] / rates[0.5] < 8.0, rates
     page.close()
@@ -713,10 +716,9 @@ def test_loop_wraps_around_and_without_loop_it_stops_at_the_end(svc, browser, no
     assert min(seen) >= start - 1e-3, seen       # never wrapped
     page.wait_for_timeout(1000)
     assert time_value(page) == pytest.approx(end, abs=1e-3) and play_pause(page).inner_text() == "Play"
-    # Play at the end starts over
+    # Play at the end starts over (the page is closed playing: a Pause click could land after its end)
     play(page)
     assert time_value(page) < end - 0.3
-    pause(page)
     page.close()
 
 
@@ -724,6 +726,18 @@ def trunk_x(page, name: str) -> float:
     """Mean column of the trunk's pixels in the 3D picture (the runner drawn, with its backpack)."""
     m = assert_runner_drawn(scene_image(page, name), name)
     return float(np.nonzero(m["trunk"])[1].mean())
+
+
+def new_picture(page, last, name: str) -> dict:
+    """The runner's masks once the 3D picture differs from ``last`` (the limbs moved: a new pose or place;
+    the software-rendered, loaded page shows an update up to seconds late, and the world's shift comes
+    in the same update as the pose)."""
+    for _ in range(20):
+        page.wait_for_timeout(700)
+        pic = assert_runner_drawn(scene_image(page, name), name)
+        if last is None or changed_fraction(last, pic) > 0.2:
+            return pic
+    raise AssertionError(f"{name}: the picture never changed")
 
 
 def test_camera_follow_keeps_the_runner_in_place(svc, browser, no_console_errors):
@@ -735,15 +749,17 @@ def test_camera_follow_keeps_the_runner_in_place(svc, browser, no_console_errors
     page = open_playback(browser, svc, "follow", job["id"])
     page.locator(".rp-banner").filter(has_text="NOT CONVERGED").wait_for(timeout=30_000)
     times = [round(f * m.T, 3) for f in (0.1, 0.35, 0.55, 0.8, 1.3)]
-    xs = {}
+    xs, last = {}, None
     for follow in (True, False):
         box = checkbox(page, "Camera follows")
         box.check() if follow else box.uncheck()
+        if last is not None:  # unticked at 1.3 T: the runner jumps to where it has run to
+            last = new_picture(page, last, "follow-toggled")
         xs[follow] = []
         for t in times:
             set_time(page, t)
-            page.wait_for_timeout(1500)  # the software-rendered page shows updates a few frames late
-            xs[follow].append(trunk_x(page, f"follow-{'on' if follow else 'off'}-{t}"))
+            last = new_picture(page, last, f"follow-{'on' if follow else 'off'}-{t}")
+            xs[follow].append(float(np.nonzero(last["trunk"])[1].mean()))
     on, off = np.array(xs[True]), np.array(xs[False])
     assert np.ptp(on) < 25, f"camera follows, yet the trunk moved across the picture: {on}"
     assert np.all(np.diff(off) > 0) and off[-1] - off[0] > max(100, 4 * np.ptp(on)), \
