@@ -260,6 +260,85 @@ def time_value(page) -> float:
     return float(field(page, "Time (s)"))
 
 
+def checkbox(page, label: str):
+    return page.locator(f"xpath=//label[normalize-space(.)='{label}']/../../..//input").last
+
+
+def pick(page, label: str, option: str) -> None:
+    """Choose ``option`` in the dropdown labelled ``label`` (a Mantine Select: its visible input opens it)."""
+    page.locator(f"xpath=//label[normalize-space(.)='{label}']/../../..//input[not(@type='hidden')]").click()
+    page.get_by_role("option", name=option, exact=True).click()
+
+
+def play_pause(page):
+    return page.get_by_role("button", name=re.compile("^(Play|Pause)$"))
+
+
+def wait_label(page, want: str, timeout_s: float = 10.0) -> bool:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        if play_pause(page).inner_text() == want:
+            return True
+        page.wait_for_timeout(100)
+    return False
+
+
+def play(page) -> None:
+    """Click "Play" and wait until the page shows it playing (on a loaded machine the label follows a
+    click by a second or more: a second click before that toggles it back)."""
+    play_pause(page).click()
+    assert wait_label(page, "Pause"), "the playback did not start"
+
+
+def pause(page) -> None:
+    """Click "Pause" and wait until it shows "Play", and stays so.  A click that lands just after the
+    playback stopped by itself at the end (before the page showed it) restarts it: then once more."""
+    for _ in range(5):
+        if play_pause(page).inner_text() == "Pause":
+            play_pause(page).click()
+        if wait_label(page, "Play"):
+            page.wait_for_timeout(1000)
+            if play_pause(page).inner_text() == "Play":
+                return
+    raise AssertionError("the playback does not pause")
+
+
+def set_time(page, t: float) -> None:
+    """Type a time into the time box and wait until the page shows it (paused)."""
+    set_field(page, "Time (s)", t)
+    for _ in range(40):
+        if time_value(page) == pytest.approx(t, abs=1e-3):
+            return
+        page.wait_for_timeout(250)
+    assert time_value(page) == pytest.approx(t, abs=1e-3)
+
+
+def legends(page) -> dict:
+    """Plot title -> the curve labels of its legend (uPlot's .u-title and .u-legend; the checkboxes of the
+    joints carry the same names, so a label is looked for in a legend only)."""
+    return {k: [lbl for lbl, _ in v] for k, v in legend_colours(page).items()}
+
+
+def legend_colours(page) -> dict:
+    """Plot title -> [(curve label, its marker's colour)]."""
+    return page.evaluate("""() => Object.fromEntries([...document.querySelectorAll('.uplot')].map(p => [
+        p.querySelector('.u-title')?.innerText, [...p.querySelectorAll('.u-legend .u-series')].map(r => [
+            r.querySelector('.u-label').innerText, r.querySelector('.u-marker').style.borderColor])]))""")
+
+
+def wait_legends(page, pred, what: str, timeout_s: float = 20.0) -> dict:
+    t0 = time.monotonic()
+    while True:
+        seen = legends(page)
+        if pred(seen):
+            return seen
+        assert time.monotonic() - t0 < timeout_s, f"plots never showed {what}: {seen}"
+        page.wait_for_timeout(300)
+
+
+ANGLES, TORQUES, GRF = "Joint angles (deg)", "Joint torques (N m)", "Ground reaction force (body weights)"
+
+
 def scene_nodes(page, *expand) -> set:
     """Open viser's scene tree (configuration panel), expand ``expand``, return the node names shown."""
     page.locator("button.mantine-ActionIcon-root").first.click()
@@ -304,30 +383,22 @@ def test_live_playback_of_an_unconverged_job_plays(svc, browser, no_console_erro
     assert time_value(page) == 0.0
     page.locator("xpath=//label[normalize-space(.)='Loop']/../../..//input").uncheck()  # no wrap-around here
     set_field(page, "Speed (x)", 0.5)  # the 2 s of three strides take 4 s: a busy machine reads t1, t2 before the end
-    page.get_by_role("button", name="Play").click()
+    play(page)
     page.wait_for_timeout(700)
     t1 = time_value(page)
     page.wait_for_timeout(700)
     t2 = time_value(page)
-    play_pause = page.get_by_role("button", name=re.compile("^(Play|Pause)$"))
-    # pause (at the end, without loop, it stops by itself: a click that lands just after that restarts
-    # it, so click until it shows "Play")
-    for _ in range(4):
-        if play_pause.inner_text() == "Play":
-            break
-        play_pause.click()
-        page.wait_for_timeout(600)
-    assert play_pause.inner_text() == "Play"
+    pause(page)  # (at the end, without loop, it stops by itself)
     assert 0.0 < t1 < t2 < 2.0, (t1, t2)
     screenshot(page, "live-after-play-page")
     # while it plays (looping: a screenshot here takes seconds; each software-rendered frame is 0.3-0.5 s
     # of motion), the body is drawn with the backpack: a body updated one frame later than the other
     # nodes trailed them by up to a metre
     page.locator("xpath=//label[normalize-space(.)='Loop']/../../..//input").check()
-    page.get_by_role("button", name="Play").click()
+    play(page)
     page.wait_for_timeout(1000)
     assert_runner_drawn(scene_image(page, "live-playing"), "while playing")
-    page.get_by_role("button", name="Pause").click()
+    pause(page)
     page.wait_for_timeout(1200)  # the software-rendered page shows updates a few frames late
     assert_runner_drawn(scene_image(page, "live-after-play"), "paused after playing")
     t3 = time_value(page)
@@ -401,8 +472,8 @@ def test_second_tab_gets_its_own_scene_and_compare_opens_figure_14(svc, browser,
     assert time_value(one) > 0.0 and time_value(two) == 0.0  # playing in one tab does not move the other
     assert "/world/ghost/segments" in scene_nodes(two, "/world", "/world/ghost")
     assert "/world/ghost" not in scene_nodes(one, "/world")
-    assert two.get_by_text("lumbar_extension (compare)").count() >= 1   # both jobs' curves in the plots
-    assert two.get_by_text("thoracic_rotation", exact=True).count() >= 1
+    angles = wait_legends(two, lambda g: "lumbar_extension (compare)" in g.get(ANGLES, []), "the compared job")[ANGLES]
+    assert "thoracic_rotation" in angles          # both jobs' curves in the plots
     screenshot(two, "compare-figure14")
     assert_runner_drawn(scene_image(two, "compare-figure14-scene"), "compare", pack=False)
     one.close()
@@ -485,10 +556,10 @@ def test_converged_job_plays_and_unfinished_jobs_say_so(svc, browser, no_console
     screenshot(page, "converged-page")
     assert_runner_drawn(scene_image(page, "converged-paused"), "converged, t = 0", pack=False)
     assert field(page, "Phase") == "support right"
-    page.get_by_role("button", name="Play").click()
+    play(page)
     page.wait_for_timeout(1500)
     assert time_value(page) > 0.0
-    page.get_by_role("button", name="Pause").click()
+    pause(page)
     page.wait_for_timeout(1500)
     assert_runner_drawn(scene_image(page, "converged-after-play"), "converged, after play", pack=False)
     page.close()
@@ -510,4 +581,271 @@ def test_failed_job_without_result_says_so(svc, browser, no_console_errors):
     assert "failed (worker_lost" in banner.inner_text()
     screenshot(page, "failed-no-result")
     assert "/world" not in scene_nodes(page)  # nothing drawn: no ground, no runner
+    page.close()
+
+
+# ---------------------------------------------------------------------------------------------- controls
+PLOT_AREAS_JS = """() => [...document.querySelectorAll('.uplot')].map(p => {
+    const e = Object.values(window.__viserTestpoints.uplots).find(e => e.chart.root === p);
+    const b = e.chart.bbox, r = window.devicePixelRatio;
+    return {title: p.querySelector('.u-title')?.innerText, left: b.left / r, width: b.width / r, height: b.height / r};
+})"""
+
+
+def plot_cursors(page, name: str) -> dict:
+    """Plot title -> where its time cursor is drawn: the column of the plot's canvas with the most dark
+    grey pixels (the cursor is the only near-black line: curves are coloured, grid and axes light), the
+    number of them, and the plot area (uPlot's bbox, through viser's test hook ``__viserTestpoints``)."""
+    from PIL import Image
+    out = {}
+    for k, area in enumerate(page.evaluate(PLOT_AREAS_JS)):
+        path = ARTIFACTS / f"{name}-plot{k}.png"
+        page.locator(".uplot").nth(k).locator("canvas").screenshot(path=str(path))
+        img = np.asarray(Image.open(path).convert("RGB")).astype(int)
+        dark = (img.max(axis=2) < 100) & (np.ptp(img, axis=2) < 20)
+        counts = dark.sum(axis=0)
+        col = int(np.argmax(counts))
+        out[area["title"]] = dict(area, col=col, dark=int(counts[col]))
+    return out
+
+
+def test_plot_cursors_are_at_the_current_percent_of_stride(svc, browser, no_console_errors):
+    """Paused at two typed times (in the second stride): in each of the three plots the vertical cursor
+    line is drawn where the plot's x axis has that time's % of stride, so it moves with the time."""
+    from web.playback.motion import Motion
+    job = svc.jobs["backpack"]
+    m = Motion(svc.client.get(f"/v1/jobs/{job['id']}/result").json(), n_strides=3)
+    page = open_playback(browser, svc, "cursor", job["id"])
+    page.locator(".rp-banner").filter(has_text="NOT CONVERGED").wait_for(timeout=30_000)
+    wait_legends(page, lambda g: {ANGLES, TORQUES, GRF} <= set(g), "the three plots")
+    cols = {}
+    for frac in (0.3, 0.7):
+        t = round(m.T * (1 + frac), 3)
+        set_time(page, t)
+        pct = m.percent(t)
+        want = lambda c: c["left"] + pct / 100 * c["width"]  # noqa: E731
+        t0 = time.monotonic()
+        while True:  # the software-rendered page may show the new plots a few frames late
+            seen = plot_cursors(page, f"cursor-{round(100 * frac)}")
+            if all(abs(c["col"] - want(c)) <= 3 for c in seen.values()) or time.monotonic() - t0 > 20:
+                break
+            page.wait_for_timeout(500)
+        assert set(seen) == {ANGLES, TORQUES, GRF}, seen
+        for title, c in seen.items():
+            assert c["dark"] >= 0.8 * c["height"], f"{title}: no cursor line at {pct:.1f} % ({c})"
+            assert abs(c["col"] - want(c)) <= 3, f"{title}: cursor at x {c['col']}, {pct:.1f} % is {want(c):.1f}"
+        cols[frac] = {title: c["col"] for title, c in seen.items()}
+    for title in cols[0.3]:
+        assert cols[0.7][title] - cols[0.3][title] > 0.3 * seen[title]["width"], (title, cols)
+    page.close()
+
+
+def clock_rate(page, seconds: float, duration: float) -> float:
+    """Playback seconds per wall second while it plays (looping over ``duration``): a straight line fitted
+    to the time box read over ``seconds`` of wall time, a wrap-around undone (each reading lags a frame or
+    so; the fit evens that out).  Readings are well under a loop apart, so each drop is one wrap."""
+    readings = []
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < seconds:
+        readings.append((time.monotonic() - t0, time_value(page)))
+        page.wait_for_timeout(150)
+    w, v = np.array(readings).T
+    v = v + duration * np.concatenate([[0], np.cumsum(np.diff(v) < 0)])
+    assert len(w) >= 3 and v[-1] > v[0], readings
+    return float(np.polyfit(w, v, 1)[0])
+
+
+def test_playback_speed_scales_the_clock(svc, browser, no_console_errors):
+    """At 2x the playback clock runs about four times as fast as at 0.5x (ten strides, looping: no stop at
+    the end, where a Pause click that lands just after it restarts the playback)."""
+    from web.playback.motion import Motion
+    job = svc.jobs["backpack"]
+    duration = Motion(svc.client.get(f"/v1/jobs/{job['id']}/result").json(), n_strides=10).duration
+    page = open_playback(browser, svc, "speed", job["id"])
+    page.locator(".rp-banner").filter(has_text="NOT CONVERGED").wait_for(timeout=30_000)
+    set_field(page, "Strides", 10)
+    for _ in range(40):
+        if field(page, "Stride").startswith("stride 1/10"):
+            break
+        page.wait_for_timeout(250)
+    assert field(page, "Stride").startswith("stride 1/10") and checkbox(page, "Loop").is_checked()
+    rates = {}
+    for speed in (2.0, 0.5):
+        set_field(page, "Speed (x)", speed)
+        page.wait_for_timeout(500)
+        set_time(page, 0.0)
+        play(page)
+        rates[speed] = clock_rate(page, 3.0, round(duration, 3))
+        pause(page)
+    assert rates[0.5] > 0 and 2.0 < rates[2.0] / rates[0.5] < 8.0, rates
+    page.close()
+
+
+def test_loop_wraps_around_and_without_loop_it_stops_at_the_end(svc, browser, no_console_errors):
+    from web.playback.motion import Motion
+    job = svc.jobs["backpack"]
+    end = round(Motion(svc.client.get(f"/v1/jobs/{job['id']}/result").json(), n_strides=3).duration, 3)
+    page = open_playback(browser, svc, "loop", job["id"])
+    page.locator(".rp-banner").filter(has_text="NOT CONVERGED").wait_for(timeout=30_000)
+    assert checkbox(page, "Loop").is_checked()
+    set_field(page, "Speed (x)", 0.5)   # slow enough for a loaded machine to see each state
+    # loop on: from just before the end it goes on from the start, still playing
+    set_time(page, round(end - 0.2, 3))
+    play(page)
+    seen = []
+    for _ in range(60):
+        seen.append(time_value(page))
+        if seen[-1] < end - 0.4:
+            break
+        page.wait_for_timeout(250)
+    assert seen[-1] < end - 0.4, f"with loop on the time never wrapped past {end}: {seen}"
+    assert play_pause(page).inner_text() == "Pause"
+    pause(page)
+    # loop off: it runs to the end and stops there (1.2 s of playing)
+    checkbox(page, "Loop").uncheck()
+    start = round(end - 0.6, 3)
+    set_time(page, start)
+    play(page)
+    seen = []
+    for _ in range(80):
+        seen.append(time_value(page))
+        if play_pause(page).inner_text() == "Play":
+            break
+        page.wait_for_timeout(250)
+    assert wait_label(page, "Play", 1.0), f"without loop it did not stop: {seen}"
+    assert min(seen) >= start - 1e-3, seen       # never wrapped
+    page.wait_for_timeout(1000)
+    assert time_value(page) == pytest.approx(end, abs=1e-3) and play_pause(page).inner_text() == "Play"
+    # Play at the end starts over (the page is closed playing: a Pause click could land after its end)
+    play(page)
+    assert time_value(page) < end - 0.3
+    page.close()
+
+
+def trunk_x(page, name: str) -> float:
+    """Mean column of the trunk's pixels in the 3D picture (the runner drawn, with its backpack)."""
+    m = assert_runner_drawn(scene_image(page, name), name)
+    return float(np.nonzero(m["trunk"])[1].mean())
+
+
+def new_picture(page, last, name: str) -> dict:
+    """The runner's masks once the 3D picture differs from ``last`` (the limbs moved: a new pose or place;
+    the software-rendered, loaded page shows an update up to seconds late, and the world's shift comes
+    in the same update as the pose)."""
+    for _ in range(20):
+        page.wait_for_timeout(700)
+        pic = assert_runner_drawn(scene_image(page, name), name)
+        if last is None or changed_fraction(last, pic) > 0.2:
+            return pic
+    raise AssertionError(f"{name}: the picture never changed")
+
+
+def test_camera_follow_keeps_the_runner_in_place(svc, browser, no_console_errors):
+    """Paused at uneven times over more than a stride (never a whole stride apart: the same pose): with
+    "Camera follows" the trunk stays at the same place in the picture; without, it runs to the right (+x)."""
+    from web.playback.motion import Motion
+    job = svc.jobs["backpack"]
+    m = Motion(svc.client.get(f"/v1/jobs/{job['id']}/result").json(), n_strides=3)
+    page = open_playback(browser, svc, "follow", job["id"])
+    page.locator(".rp-banner").filter(has_text="NOT CONVERGED").wait_for(timeout=30_000)
+    times = [round(f * m.T, 3) for f in (0.1, 0.35, 0.55, 0.8, 1.3)]
+    xs, last = {}, None
+    for follow in (True, False):
+        box = checkbox(page, "Camera follows")
+        box.check() if follow else box.uncheck()
+        if last is not None:  # unticked at 1.3 T: the runner jumps to where it has run to
+            last = new_picture(page, last, "follow-toggled")
+        xs[follow] = []
+        for t in times:
+            set_time(page, t)
+            last = new_picture(page, last, f"follow-{'on' if follow else 'off'}-{t}")
+            xs[follow].append(float(np.nonzero(last["trunk"])[1].mean()))
+    on, off = np.array(xs[True]), np.array(xs[False])
+    assert np.ptp(on) < 25, f"camera follows, yet the trunk moved across the picture: {on}"
+    assert np.all(np.diff(off) > 0) and off[-1] - off[0] > max(100, 4 * np.ptp(on)), \
+        f"camera still, yet the trunk did not run across the picture: {off} (following: {on})"
+    page.close()
+
+
+def test_toggling_camera_follow_while_paused_redraws_at_once(svc, browser, no_console_errors):
+    """Paused in the second stride, unticking "Camera follows" shows the runner where it has run to, and
+    ticking it again brings it back (the checkbox once took effect only at the next change of time)."""
+    from web.playback.motion import Motion
+    job = svc.jobs["backpack"]
+    m = Motion(svc.client.get(f"/v1/jobs/{job['id']}/result").json(), n_strides=3)
+    page = open_playback(browser, svc, "follow-toggle", job["id"])
+    page.locator(".rp-banner").filter(has_text="NOT CONVERGED").wait_for(timeout=30_000)
+    set_time(page, round(1.3 * m.T, 3))
+    page.wait_for_timeout(1500)
+    followed = trunk_x(page, "follow-toggle-on")
+    for follow, far in ((False, True), (True, False)):
+        box = checkbox(page, "Camera follows")
+        box.check() if follow else box.uncheck()
+        xs = []
+        for _ in range(10):
+            page.wait_for_timeout(700)
+            xs.append(trunk_x(page, f"follow-toggle-{'on' if follow else 'off'}"))
+            if (xs[-1] - followed > 100) == far:
+                break
+        assert (xs[-1] - followed > 100) == far, (f"follow {'on' if follow else 'off'}: trunk at x {xs} "
+                                                  f"(following: {followed:.0f})")
+    assert abs(xs[-1] - followed) < 10
+    page.close()
+
+
+def test_several_joints_are_plotted_together(svc, browser, no_console_errors):
+    """Joints ticked in "Choose joints" are plotted together (angles; torques of the actuated ones, each
+    joint in the same colour in both), the dropdown still picks a group, at most ten joints at a time,
+    and the Figure 14 button still shows the spine."""
+    from web.playback.plots import CUSTOM, GROUPS, SPINE
+    n = svc.jobs["normal"]["id"]
+    page = open_playback(browser, svc, "joints", n)
+    page.locator(".rp-banner").filter(has_text="NOT CONVERGED").wait_for(timeout=30_000)
+    wait_legends(page, lambda g: g.get(ANGLES) == [*SPINE, "now"], "the spine angles (the first group)")
+    page.get_by_text("Choose joints (tick several)").click()
+    checkbox(page, "knee_angle_r").wait_for(state="visible", timeout=10_000)
+    assert all(checkbox(page, d).is_checked() for d in SPINE) and not checkbox(page, "knee_angle_r").is_checked()
+    # a group from the dropdown ticks its joints
+    pick(page, "Joint angles", "Knees")
+    wait_legends(page, lambda g: g.get(ANGLES) == ["knee_angle_r", "knee_angle_l", "now"], "the knees")
+    assert checkbox(page, "knee_angle_l").is_checked() and not checkbox(page, "lumbar_extension").is_checked()
+    # tick more: each one's curve; pelvis_tilt has no actuator, so no torque curve
+    for d in ("hip_flexion_r", "ankle_angle_l", "pelvis_tilt"):
+        checkbox(page, d).check()
+    chosen = ["knee_angle_r", "knee_angle_l", "hip_flexion_r", "ankle_angle_l", "pelvis_tilt"]
+    seen = wait_legends(page, lambda g: g.get(ANGLES) == [*chosen, "now"], f"the angles of {chosen}")
+    assert seen[TORQUES] == [*chosen[:-1], "now"], seen
+    assert field(page, "Joint angles") == CUSTOM
+    colours = legend_colours(page)
+    angle_c, torque_c = dict(colours[ANGLES]), dict(colours[TORQUES])
+    assert len({angle_c[d] for d in chosen}) == len(chosen), colours      # one colour each
+    assert all(torque_c[d] == angle_c[d] for d in chosen[:-1]), colours   # the same joint, the same colour
+    screenshot(page, "joints-ticked")
+    # untick one: its curves go
+    checkbox(page, "knee_angle_l").uncheck()
+    seen = wait_legends(page, lambda g: "knee_angle_l" not in g.get(ANGLES, ["knee_angle_l"]), "knee_angle_l gone")
+    assert seen[ANGLES] == ["knee_angle_r", "hip_flexion_r", "ankle_angle_l", "pelvis_tilt", "now"], seen
+    assert "knee_angle_l" not in seen[TORQUES]
+    # ten at most: the six hip DOF and four more, then an eleventh is refused
+    pick(page, "Joint angles", "Hips (both, 3 axes)")
+    hips = list(GROUPS["Hips (both, 3 axes)"])
+    wait_legends(page, lambda g: g.get(ANGLES) == [*hips, "now"], "the hips")
+    more = ["knee_angle_r", "knee_angle_l", "ankle_angle_r", "ankle_angle_l"]
+    for d in more:
+        checkbox(page, d).check()
+    wait_legends(page, lambda g: g.get(ANGLES) == [*hips, *more, "now"], "ten joints")
+    checkbox(page, "mtp_angle_r").click()
+    page.get_by_text("at most 10 joints at a time").wait_for(timeout=10_000)
+    for _ in range(20):
+        if not checkbox(page, "mtp_angle_r").is_checked():
+            break
+        page.wait_for_timeout(250)
+    assert not checkbox(page, "mtp_angle_r").is_checked()
+    assert legends(page)[ANGLES] == [*hips, *more, "now"]
+    # the Figure 14 button: the spine again, beside the backpack job's
+    page.get_by_role("button", name="Figure 14: spine angles, normal vs backpack").click()
+    seen = wait_legends(page, lambda g: "lumbar_extension (compare)" in g.get(ANGLES, []), "Figure 14")
+    assert [lbl for lbl in seen[ANGLES] if "(compare)" not in lbl] == [*SPINE, "now"], seen
+    assert all(checkbox(page, d).is_checked() for d in SPINE) and not checkbox(page, "hip_flexion_r").is_checked()
+    assert field(page, "Joint angles") == "Spine (paper Fig. 14)"
     page.close()
