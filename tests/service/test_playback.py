@@ -516,6 +516,16 @@ def test_offline_html_plays_from_a_file_with_no_server(svc, browser, no_console_
         seen.append(float(page.locator("input").first.input_value()))
         page.wait_for_timeout(350)
     assert any(b > a for a, b in zip(seen, seen[1:])), seen   # it plays by itself
+    # the phase and the place in the stride, as the live page's boxes show them: a scene label (drawn in
+    # the canvas; its text read from viser's scene tree) that follows the recording
+    labels = set()
+    for _ in range(16):
+        labels.add(page.evaluate("() => window.__viserSceneTree.getState()['/runpredict_phase']?.message.props.text"))
+        page.wait_for_timeout(200)
+    labels.discard(None)
+    assert len(labels) >= 3, labels
+    form = re.compile(r"^(support right|support left|flight) · stride [1-3]/3 · \d+ % of stride$")
+    assert all(form.match(s) for s in labels), labels
     screenshot(page, "offline-page")
     # the body itself moves.  Pictures a fixed interval apart can alias with the loop (a 0.7 s wait once
     # landed on the same pose of the looping stride, CI 2026-12-15): take a few at uneven intervals and ask

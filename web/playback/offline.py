@@ -6,7 +6,8 @@ ViserServer (loopback, a free port, no clients: recording on the live server wou
 its clients), and ``as_html()`` turns the recording into viser's page with the data embedded; that page
 has its own play/pause, time scrubber and speed selector.  GUI elements are not part of viser
 recordings, so the state banner and the job's inputs are added to the page as plain HTML, and the
-curves as static SVG plots (spine angles, right leg, vertical GRF in body weights).
+curves as static SVG plots (spine angles, right leg, vertical GRF in body weights); the phase and the place
+in the stride are a scene label above the runner, updated in every recorded frame.
 """
 from __future__ import annotations
 
@@ -40,8 +41,14 @@ def record_html(result: dict, job: JobView, n_strides: int = 3, fps: float = 30.
             runner = RunnerNodes(server.scene, motion)
             n = max(2, int(round(motion.duration * fps)) + 1)
             x0 = motion.st.q[0, motion.ix]
+            # where the live page has its phase and stride boxes: a label above the runner, recorded with
+            # the frames (the camera follows, so the runner stays at x0 in the recording's frame)
+            label = server.scene.add_label("/runpredict_phase", where_text(motion, 0.0),
+                                           position=(float(x0), float(np.max(motion.com[:, 1])) + 0.95, 0.0),
+                                           anchor="bottom-center")
             for t in np.linspace(0.0, motion.duration, n):
                 runner.set_time(float(t))
+                label.text = where_text(motion, float(t))
                 world.position = (-(motion.q_at(float(t))[motion.ix] - x0), 0.0, 0.0)  # the camera follows
                 ser.insert_sleep(1.0 / fps)
             page = ser.as_html()
@@ -49,6 +56,12 @@ def record_html(result: dict, job: JobView, n_strides: int = 3, fps: float = 30.
             with contextlib.redirect_stdout(io.StringIO()):
                 server.stop()
     return _decorate(page, motion, job, result)
+
+
+def where_text(motion: Motion, t: float) -> str:
+    """The phase and the place in the stride at time ``t``, as the live page's boxes show them."""
+    k, _, _, _ = motion.locate(t)
+    return f"{motion.phase(t)} · stride {k + 1}/{motion.n_strides} · {motion.percent(t):.0f} % of stride"
 
 
 def _svg_plot(title: str, x_series: list, width: int = 300, height: int = 150) -> str:
