@@ -6,8 +6,9 @@ ViserServer (loopback, a free port, no clients: recording on the live server wou
 its clients), and ``as_html()`` turns the recording into viser's page with the data embedded; that page
 has its own play/pause, time scrubber and speed selector.  GUI elements are not part of viser
 recordings, so the state banner and the job's inputs are added to the page as plain HTML, and the
-curves as static SVG plots (spine angles, right leg, vertical GRF in body weights); the phase and the place
-in the stride are a scene label above the runner, updated in every recorded frame.
+curves as SVG plots (spine angles, right leg, vertical GRF in body weights) whose time cursor a small
+script moves to the player's clock; the phase and the place in the stride are a scene label above the
+runner, updated in every recorded frame.
 """
 from __future__ import annotations
 
@@ -75,7 +76,8 @@ def _svg_plot(title: str, x_series: list, width: int = 300, height: int = 150) -
     def px(x, y):
         return L + x / 100 * (width - L - R), T + (hi - y) / (hi - lo) * (height - T - B)
 
-    out = [f'<svg width="{width}" height="{height}" style="background:white">',
+    out = [f'<svg width="{width}" height="{height}" style="background:white" class="rp-plot" '
+           f'data-x0="{L}" data-x100="{width - R}">',
            f'<text x="{L}" y="11" font-size="11">{html.escape(title)}</text>',
            f'<text x="2" y="{T + 8}" font-size="9">{hi:.3g}</text>',
            f'<text x="2" y="{height - B}" font-size="9">{lo:.3g}</text>',
@@ -85,8 +87,39 @@ def _svg_plot(title: str, x_series: list, width: int = 300, height: int = 150) -
         pts = " ".join("%.1f,%.1f" % px(a, b) for a, b in zip(x, y) if np.isfinite(b))
         out.append(f'<polyline fill="none" stroke="{color}" stroke-width="1.3" points="{pts}">'
                    f'<title>{html.escape(label)}</title></polyline>')
+    # the time cursor, moved by the page's script (_CURSOR_JS) to the recording's clock
+    out.append(f'<line class="rp-cursor" x1="{L}" x2="{L}" y1="{T}" y2="{height - B}" stroke="#222" '
+               'stroke-width="1" stroke-dasharray="3,2"/>')
     out.append("</svg>")
     return "".join(out)
+
+
+# Moves the plots' cursors to viser's playback clock (the number box of its player: the first input on the
+# page that holds a number), as % of the stride.
+_CURSOR_JS = """<script>(function () {
+  var T = %r, D = %r;
+  function clock() {
+    var inputs = document.getElementsByTagName("input");
+    for (var i = 0; i < inputs.length; i++) {
+      var v = parseFloat(inputs[i].value);
+      if (isFinite(v)) return v;
+    }
+    return null;
+  }
+  setInterval(function () {
+    var t = clock();
+    if (t === null) return;
+    t = Math.min(Math.max(t, 0), D);
+    var pct = t >= D ? 100 : 100 * (t %% T) / T;
+    var plots = document.querySelectorAll("svg.rp-plot");
+    for (var i = 0; i < plots.length; i++) {
+      var a = parseFloat(plots[i].dataset.x0), b = parseFloat(plots[i].dataset.x100);
+      var x = (a + pct / 100 * (b - a)).toFixed(1);
+      var c = plots[i].querySelector("line.rp-cursor");
+      c.setAttribute("x1", x); c.setAttribute("x2", x); c.dataset.percent = pct.toFixed(2);
+    }
+  }, 100);
+})();</script>"""
 
 
 def _decorate(page: str, motion: Motion, job: JobView, result: dict) -> str:
@@ -112,6 +145,7 @@ def _decorate(page: str, motion: Motion, job: JobView, result: dict) -> str:
         'box-shadow:0 1px 4px rgba(0,0,0,0.3)">'
         f'{banner_html(job)}<div style="margin:6px 0">{info}</div>'
         '<details><summary>plots</summary>' + "<br>".join(figs) + '</details>'
-        '<div style="color:#666;margin-top:4px">offline copy from runpredict; controls at the bottom</div></div>')
+        '<div style="color:#666;margin-top:4px">offline copy from runpredict; controls at the bottom</div></div>'
+        + _CURSOR_JS % (float(motion.T), float(motion.duration)))
     body_end = page.rindex("</body>")
     return page[:body_end] + overlay + page[body_end:]
