@@ -521,13 +521,21 @@ def test_offline_html_plays_from_a_file_with_no_server(svc, browser, no_console_
     assert any(b > a for a, b in zip(seen, seen[1:])), seen   # it plays by itself
     # the phase and the place in the stride, as the live page's boxes show them: a scene label (drawn in
     # the canvas; its text read from viser's scene tree) that follows the recording
-    labels, cursors = set(), set()
+    from web.playback.motion import Motion
+    T = Motion(svc.client.get(f"/v1/jobs/{job['id']}/result").json(), n_strides=3).T
+    labels, cursors, lags = set(), set(), []
     for _ in range(16):
         labels.add(page.evaluate("() => window.__viserSceneTree.getState()['/runpredict_phase']?.message.props.text"))
-        cursors.add(page.evaluate(CURSORS_JS)[0])
+        clock, pct = page.evaluate("() => [parseFloat(document.querySelector('input[type=hidden]').value), "
+                                   "parseFloat(document.querySelector('svg.rp-plot line.rp-cursor').dataset.percent)]")
+        cursors.add(pct)
+        lags.append((clock, pct))
         page.wait_for_timeout(200)
     labels.discard(None)
-    assert len(cursors) >= 3, cursors      # the plots' time cursor moves with the recording
+    # the plots' time cursor moves with the recording, at the clock's % of stride
+    assert len(cursors) >= 3, cursors
+    assert all(p == pytest.approx(min(100.0, 100 * (c % T) / T) if c < 3 * T else 100.0, abs=0.05)
+               for c, p in lags), (T, lags)
     assert len(labels) >= 3, labels
     form = re.compile(r"^(support right|support left|flight) · stride [1-3]/3 · \d+ % of stride$")
     assert all(form.match(s) for s in labels), labels
@@ -542,15 +550,14 @@ def test_offline_html_plays_from_a_file_with_no_server(svc, browser, no_console_
     changes = [changed_fraction(a, b) for i, a in enumerate(shots) for b in shots[i + 1:]]
     assert max(changes) > 0.2, changes
     # paused, every plot's cursor is at the % of stride of the player's clock
-    from web.playback.motion import Motion
-    T = Motion(svc.client.get(f"/v1/jobs/{job['id']}/result").json(), n_strides=3).T
     page.locator("input").first.locator("xpath=preceding::button[1]").click()   # the player's pause
     page.wait_for_timeout(800)
-    clock = float(page.locator("input").first.input_value())
+    clock = float(page.locator("input[type=hidden]").first.input_value())   # the player's clock, unrounded
     pcts = page.evaluate(CURSORS_JS)
     page.wait_for_timeout(400)
-    assert float(page.locator("input").first.input_value()) == clock     # paused
+    assert float(page.locator("input[type=hidden]").first.input_value()) == clock     # paused
     assert len(pcts) == 3 and all(p == pytest.approx(100 * (clock % T) / T, abs=0.05) for p in pcts), (clock, T, pcts)
+    assert abs(float(page.locator("input").first.input_value()) - clock) <= 0.051   # what the box shows
     page.close()
 
 

@@ -94,19 +94,22 @@ def _svg_plot(title: str, x_series: list, width: int = 300, height: int = 150) -
     return "".join(out)
 
 
-# Moves the plots' cursors to viser's playback clock (the number box of its player: the first input on the
-# page that holds a number), as % of the stride.
+# Moves the plots' cursors to viser's playback clock, as % of the stride, whenever the clock changes.  The
+# clock: the player's hidden input (full precision; the number box beside it shows it rounded to 0.1 s); a
+# hidden input's value is its content attribute, so a MutationObserver sees every change (timers and
+# animation frames were starved for up to a second while the page rendered in software, and the cursor
+# trailed the clock).
 _CURSOR_JS = """<script>(function () {
   var T = %r, D = %r;
   function clock() {
-    var inputs = document.getElementsByTagName("input");
+    var inputs = document.querySelectorAll("input[type=hidden]");
     for (var i = 0; i < inputs.length; i++) {
       var v = parseFloat(inputs[i].value);
       if (isFinite(v)) return v;
     }
     return null;
   }
-  setInterval(function () {
+  function update() {
     var t = clock();
     if (t === null) return;
     t = Math.min(Math.max(t, 0), D);
@@ -118,7 +121,10 @@ _CURSOR_JS = """<script>(function () {
       var c = plots[i].querySelector("line.rp-cursor");
       c.setAttribute("x1", x); c.setAttribute("x2", x); c.dataset.percent = pct.toFixed(2);
     }
-  }, 100);
+  }
+  new MutationObserver(update).observe(document.body, {subtree: true, childList: true, attributes: true,
+                                                       attributeFilter: ["value"]});
+  update();
 })();</script>"""
 
 
