@@ -234,3 +234,37 @@ def test_scheduler_restarted_mid_solve_the_replica_resubmits_and_the_job_finishe
     # the same claim all along (the replica renewed its lease), run twice
     assert [s["status"] for s in facts["states"]] == ["queued", "running", "running", "failed"], why
     assert end["attempts"] == 2 and "scheduler restarted" in facts["states"][2]["rerun"], why
+
+
+def test_a_replica_sigkilled_mid_solve_the_other_takes_the_job_over_and_it_finishes_once(cluster, pg_url,
+                                                                                         service_factory):
+    """The replica that claimed a job dies (SIGKILL, mid-solve): Dask releases the dead client's task, which
+    stops at its next check; the lease expires, the other replica requeues and reclaims the job and solves it
+    again; one result, one terminal state, and nothing left running on the cluster."""
+    from distributed import Client
+    a, b = replicas(service_factory, pg_url, cluster)
+    job = a.submit(converging(430))
+    a.wait(job["id"], lambda j: solving_pid(j) is not None, timeout=120, what="Ipopt progress")
+    busy = [s_.client.get("/readyz").json()["busy"] for s_ in (a, b)]
+    assert sorted(busy) == [0, 1], busy
+    dead, alive = (a, b) if busy[0] else (b, a)
+    with Client(cluster.address, timeout=30) as c:
+        def keys():
+            return {str(k) for ks in c.processing().values() for k in ks if job["id"] in str(k)}
+        before = keys()
+        assert len(before) == 1, before            # the dead replica's task, running
+        dead.stop(signal.SIGKILL)
+        end = alive.wait_terminal(job["id"], timeout=240)
+        t0 = time.monotonic()
+        while keys() & before and time.monotonic() - t0 < 60:
+            time.sleep(0.2)
+        assert not keys() & before, "the dead replica's task is still running"
+    assert end["status"] == "succeeded" and end["solver_status"] == "Solve_Succeeded" and end["result_available"], end
+    facts = db_facts(pg_url, job["id"])
+    why = f"{facts}\n{alive.log_text()}"
+    assert facts["results"] == 1 and facts["terminal_events"] == 1, why
+    statuses = [s["status"] for s in facts["states"]]
+    # claimed, requeued when the dead replica's lease expired, claimed by the other, solved
+    assert statuses[0] == "queued" and statuses.count("queued") == 2 and statuses[-1] == "succeeded", why
+    assert statuses.index("queued", 1) > statuses.index("running"), why
+    wait_cluster_idle(cluster)
