@@ -6,8 +6,9 @@ except in the ten-job test, whose solves converge (``succeeded``).
 
 Asserted: jobs submitted through both replicas all finish, each exactly once (one stored result and one
 terminal state event per job), also when a Dask worker process is SIGKILLed mid-solve (Dask reruns the
-task; the rerun is the job's second attempt); progress is seen through the API; a running job cancelled
-through the other replica ends ``cancelled`` with no result."""
+task; the rerun is the job's second attempt) and when the replica that claimed a job is SIGKILLed mid-solve
+(its task stops, the other replica requeues and solves the job); progress is seen through the API; a
+running job cancelled through the other replica ends ``cancelled`` with no result."""
 from __future__ import annotations
 
 import json
