@@ -7,7 +7,8 @@ except in the ten-job test, whose solves converge (``succeeded``).
 Asserted: jobs submitted through both replicas all finish, each exactly once (one stored result and one
 terminal state event per job), also when a Dask worker process is SIGKILLed mid-solve (Dask reruns the
 task; the rerun is the job's second attempt) and when the replica that claimed a job is SIGKILLed mid-solve
-(its task stops, the other replica requeues and solves the job); progress is seen through the API; a
+(its task stops, the other replica requeues and solves the job) or SIGTERMed (it hands the job back at once,
+the attempt not counted); progress is seen through the API; a
 running job cancelled through the other replica ends ``cancelled`` with no result."""
 from __future__ import annotations
 
@@ -268,4 +269,39 @@ def test_a_replica_sigkilled_mid_solve_the_other_takes_the_job_over_and_it_finis
     # claimed, requeued when the dead replica's lease expired, claimed by the other, solved
     assert statuses[0] == "queued" and statuses.count("queued") == 2 and statuses[-1] == "succeeded", why
     assert statuses.index("queued", 1) > statuses.index("running"), why
+    wait_cluster_idle(cluster)
+
+
+def test_a_replica_sigtermed_mid_solve_hands_the_job_back_and_the_other_solves_it(cluster, pg_url,
+                                                                                 service_factory):
+    """SIGTERM with no shutdown grace (``SHUTDOWN_GRACE_S`` 0): the replica claims nothing more, hands its
+    running job back to the queue at once (``requeued: shutdown``, the attempt not counted), tells the task
+    to stop, and exits; the other replica claims the job and solves it."""
+    from distributed import Client
+    a, b = replicas(service_factory, pg_url, cluster)
+    job = a.submit(converging(440))
+    a.wait(job["id"], lambda j: solving_pid(j) is not None, timeout=120, what="Ipopt progress")
+    busy = [s_.client.get("/readyz").json()["busy"] for s_ in (a, b)]
+    assert sorted(busy) == [0, 1], busy
+    going, staying = (a, b) if busy[0] else (b, a)
+    with Client(cluster.address, timeout=30) as c:
+        def keys():
+            return {str(k) for ks in c.processing().values() for k in ks if job["id"] in str(k)}
+        before = keys()
+        assert len(before) == 1, before
+        log_name = going.log.name
+        assert going.stop(signal.SIGTERM) in (0, -signal.SIGTERM)  # uvicorn re-raises it after a graceful shutdown
+        assert "Application shutdown complete" in open(log_name).read()
+        end = staying.wait_terminal(job["id"], timeout=240)
+        t0 = time.monotonic()
+        while keys() & before and time.monotonic() - t0 < 60:
+            time.sleep(0.2)
+        assert not keys() & before, "the stopped replica's task is still running"
+    assert end["status"] == "succeeded" and end["solver_status"] == "Solve_Succeeded", end
+    assert end["attempts"] == 1, end                     # a hand-back is not a failed attempt
+    facts = db_facts(pg_url, job["id"])
+    why = f"{facts}\n{staying.log_text()}"
+    assert facts["results"] == 1 and facts["terminal_events"] == 1, why
+    requeued = [s for s in facts["states"] if s["status"] == "queued"][1:]
+    assert len(requeued) == 1 and requeued[0].get("requeued") == "shutdown", why
     wait_cluster_idle(cluster)
