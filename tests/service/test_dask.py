@@ -238,31 +238,40 @@ def test_scheduler_restarted_mid_solve_the_replica_resubmits_and_the_job_finishe
     assert end["attempts"] == 2 and "scheduler restarted" in facts["states"][2]["rerun"], why
 
 
+def take_down_the_claiming_replica(service_factory, pg_url, cluster, max_iter, take_down):
+    """Two replicas; a converging job; once it reports Ipopt progress, ``take_down(replica)`` the replica
+    that claimed it.  Returns the job's end state seen through the other replica and that replica, after
+    checking that the first replica's Dask task (its key) left the scheduler."""
+    from distributed import Client
+    a, b = replicas(service_factory, pg_url, cluster)
+    job = a.submit(converging(max_iter))
+    a.wait(job["id"], lambda j: solving_pid(j) is not None, timeout=120, what="Ipopt progress")
+    busy = [s_.client.get("/readyz").json()["busy"] for s_ in (a, b)]
+    assert sorted(busy) == [0, 1], busy
+    going, staying = (a, b) if busy[0] else (b, a)
+    with Client(cluster.address, timeout=30) as c:
+        def keys():
+            return {str(k) for ks in c.processing().values() for k in ks if job["id"] in str(k)}
+        before = keys()
+        assert len(before) == 1, before            # the claiming replica's task, running
+        take_down(going)
+        end = staying.wait_terminal(job["id"], timeout=240)
+        t0 = time.monotonic()
+        while keys() & before and time.monotonic() - t0 < 60:
+            time.sleep(0.2)
+        assert not keys() & before, "the taken-down replica's task is still running"
+    return end, staying
+
+
 def test_a_replica_sigkilled_mid_solve_the_other_takes_the_job_over_and_it_finishes_once(cluster, pg_url,
                                                                                          service_factory):
     """The replica that claimed a job dies (SIGKILL, mid-solve): Dask releases the dead client's task, which
     stops at its next check; the lease expires, the other replica requeues and reclaims the job and solves it
     again; one result, one terminal state, and nothing left running on the cluster."""
-    from distributed import Client
-    a, b = replicas(service_factory, pg_url, cluster)
-    job = a.submit(converging(430))
-    a.wait(job["id"], lambda j: solving_pid(j) is not None, timeout=120, what="Ipopt progress")
-    busy = [s_.client.get("/readyz").json()["busy"] for s_ in (a, b)]
-    assert sorted(busy) == [0, 1], busy
-    dead, alive = (a, b) if busy[0] else (b, a)
-    with Client(cluster.address, timeout=30) as c:
-        def keys():
-            return {str(k) for ks in c.processing().values() for k in ks if job["id"] in str(k)}
-        before = keys()
-        assert len(before) == 1, before            # the dead replica's task, running
-        dead.stop(signal.SIGKILL)
-        end = alive.wait_terminal(job["id"], timeout=240)
-        t0 = time.monotonic()
-        while keys() & before and time.monotonic() - t0 < 60:
-            time.sleep(0.2)
-        assert not keys() & before, "the dead replica's task is still running"
+    end, alive = take_down_the_claiming_replica(service_factory, pg_url, cluster, 430,
+                                                lambda s_: s_.stop(signal.SIGKILL))
     assert end["status"] == "succeeded" and end["solver_status"] == "Solve_Succeeded" and end["result_available"], end
-    facts = db_facts(pg_url, job["id"])
+    facts = db_facts(pg_url, end["id"])
     why = f"{facts}\n{alive.log_text()}"
     assert facts["results"] == 1 and facts["terminal_events"] == 1, why
     statuses = [s["status"] for s in facts["states"]]
@@ -277,29 +286,15 @@ def test_a_replica_sigtermed_mid_solve_hands_the_job_back_and_the_other_solves_i
     """SIGTERM with no shutdown grace (``SHUTDOWN_GRACE_S`` 0): the replica claims nothing more, hands its
     running job back to the queue at once (``requeued: shutdown``, the attempt not counted), tells the task
     to stop, and exits; the other replica claims the job and solves it."""
-    from distributed import Client
-    a, b = replicas(service_factory, pg_url, cluster)
-    job = a.submit(converging(440))
-    a.wait(job["id"], lambda j: solving_pid(j) is not None, timeout=120, what="Ipopt progress")
-    busy = [s_.client.get("/readyz").json()["busy"] for s_ in (a, b)]
-    assert sorted(busy) == [0, 1], busy
-    going, staying = (a, b) if busy[0] else (b, a)
-    with Client(cluster.address, timeout=30) as c:
-        def keys():
-            return {str(k) for ks in c.processing().values() for k in ks if job["id"] in str(k)}
-        before = keys()
-        assert len(before) == 1, before
-        log_name = going.log.name
-        assert going.stop(signal.SIGTERM) in (0, -signal.SIGTERM)  # uvicorn re-raises it after a graceful shutdown
+    def sigterm(s_):
+        log_name = s_.log.name
+        assert s_.stop(signal.SIGTERM) in (0, -signal.SIGTERM)  # uvicorn re-raises it after a graceful shutdown
         assert "Application shutdown complete" in open(log_name).read()
-        end = staying.wait_terminal(job["id"], timeout=240)
-        t0 = time.monotonic()
-        while keys() & before and time.monotonic() - t0 < 60:
-            time.sleep(0.2)
-        assert not keys() & before, "the stopped replica's task is still running"
+
+    end, staying = take_down_the_claiming_replica(service_factory, pg_url, cluster, 440, sigterm)
     assert end["status"] == "succeeded" and end["solver_status"] == "Solve_Succeeded", end
     assert end["attempts"] == 1, end                     # a hand-back is not a failed attempt
-    facts = db_facts(pg_url, job["id"])
+    facts = db_facts(pg_url, end["id"])
     why = f"{facts}\n{staying.log_text()}"
     assert facts["results"] == 1 and facts["terminal_events"] == 1, why
     requeued = [s for s in facts["states"] if s["status"] == "queued"][1:]
