@@ -211,6 +211,12 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop, mu_i
             # METIS fill-reducing ordering: MUMPS's automatic choice made each factorization of the
             # lifted KKT system (8k rows, paper-normal) ~1 s, 90 % of Ipopt's time; METIS: ~0.1 s
             "ipopt.mumps_pivot_order": 5,
+            # MUMPS's work space: its estimate + 100 % (Ipopt's default, + 1000 %, had the kernel map and
+            # zero ~10x the memory at every factorization: 2.3-2.7 s of system time in a paper-backpack
+            # solve, ~15 % of its CPU, measured 2026-12-18).  Same iterates to the last digit; if the
+            # estimate is ever short, Ipopt doubles the percentage and refactorizes (never seen at 100 %;
+            # at 5 % it did twice; 0 % cannot grow and failed)
+            "ipopt.mumps_mem_percent": 100,
             # start where the guess is (it is strictly inside the bounds and satisfies the lifting)
             "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6,
             "ipopt.mu_strategy": "adaptive", "ipopt.obj_scaling_factor": o.objective_scale,
