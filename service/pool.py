@@ -23,6 +23,9 @@ heartbeats through the pipe.
 Every settlement is fenced by the lease token, so whichever of worker and supervisor writes first
 wins and the other changes nothing.  The supervisor also reaps expired leases of any worker (of
 this or of a dead replica) every ``poll_s``.  One process per job keeps memory caps and kills exact.
+
+The process itself (start, reports, stderr, kill, how an ended process settles its attempt) is
+:class:`service.jobproc.JobProcess`, which the Dask executor's tasks use for the same limits.
 """
 from __future__ import annotations
 
@@ -31,15 +34,12 @@ import logging
 import os
 import signal
 import socket
-import subprocess
-import sys
 import threading
 import time
-from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Optional
 
-from .outcome import memory_error, out_of_memory_text
+from .jobproc import JobProcess, apply_report, describe_exit
 from .settings import Settings
 from .store import Claim, Store
 
@@ -61,26 +61,10 @@ def _process_state(pid: int) -> str:
 @dataclass
 class Slot:
     claim: Claim
-    proc: subprocess.Popen
-    deadline: float
-    reader: Optional[threading.Thread] = None
-    started: float = field(default_factory=time.monotonic)
-    killed_for: Optional[str] = None
-    err_reader: Optional[threading.Thread] = None
-    stderr_tail: deque = field(default_factory=lambda: deque(maxlen=20))
+    proc: JobProcess
 
     def exited(self) -> bool:
-        """The process has ended, every report it sent has been applied and its stderr read to the end."""
-        return self.proc.poll() is not None and all(t is None or not t.is_alive() for t in (self.reader, self.err_reader))
-
-
-def _describe(rc: int) -> str:
-    if rc < 0:
-        try:
-            return f"killed by {signal.Signals(-rc).name}"
-        except ValueError:
-            return f"killed by signal {-rc}"
-    return f"exited with code {rc}"
+        return self.proc.exited()
 
 
 class WorkerPool:
@@ -121,14 +105,14 @@ class WorkerPool:
             time.sleep(0.1)
         with self.lock:
             for s in self.slots:
-                s.killed_for = "shutdown"
-                _signal(s.proc, signal.SIGTERM)
+                s.proc.killed_for = s.proc.killed_for or "shutdown"
+                s.proc.signal(signal.SIGTERM)
         deadline = time.monotonic() + 5.0
         while self._reap_exited() and time.monotonic() < deadline:
             time.sleep(0.1)
         with self.lock:
             for s in self.slots:
-                _signal(s.proc, signal.SIGKILL)
+                s.proc.kill("shutdown")
         deadline = time.monotonic() + 5.0
         while self._reap_exited() and time.monotonic() < deadline:
             time.sleep(0.05)
@@ -155,7 +139,7 @@ class WorkerPool:
 
     def _renew_leases(self) -> None:
         with self.lock:
-            live = [s for s in self.slots if s.proc.poll() is None and s.killed_for is None]
+            live = [s for s in self.slots if s.proc.poll() is None and s.proc.killed_for is None]
         for s in live:
             if _process_state(s.proc.pid) not in ("T", "t", "Z", ""):
                 self.store.heartbeat(s.claim.job_id, s.claim.token, self.settings.lease_s)
@@ -163,19 +147,17 @@ class WorkerPool:
     def _enforce_limits(self) -> None:
         now = time.monotonic()
         with self.lock:
-            live = [s for s in self.slots if s.killed_for is None]
+            live = [s for s in self.slots if s.proc.killed_for is None]
         pending = self.store.cancel_requests((s.claim.job_id, s.claim.token) for s in live) if live else {}
         wall_now = time.time()
         with self.lock:
             for s in live:
                 if s.claim.job_id in pending and wall_now - pending[s.claim.job_id] > self.cancel_kill_after_s:
                     log.warning("job %s: cancel not honoured in time, killing worker %d", s.claim.job_id, s.proc.pid)
-                    s.killed_for = "cancel"
-                    _signal(s.proc, signal.SIGKILL)
-                elif now > s.deadline:
+                    s.proc.kill("cancel")
+                elif now > s.proc.deadline:
                     log.warning("job %s: wall-time backstop, killing worker %d", s.claim.job_id, s.proc.pid)
-                    s.killed_for = "wall_time"
-                    _signal(s.proc, signal.SIGKILL)
+                    s.proc.kill("wall_time")
 
     def _tick(self) -> None:
         for job_id, status in self.store.reap_expired():
@@ -192,50 +174,23 @@ class WorkerPool:
     def _spawn(self, c: Claim) -> None:
         req = json.loads(c.request_json)
         wall = float(req.get("options", {}).get("max_wall_time_s", self.settings.job_wall_time_s))
-        r_fd, w_fd = os.pipe()
         spec = {"db_url": self.db_url, "job_id": c.job_id, "token": c.token, "attempt": c.attempt,
                 "request_json": c.request_json, "lease_s": self.settings.lease_s,
                 "heartbeat_s": self.settings.heartbeat_period_s, "memory_mb": self.settings.job_memory_mb,
-                "progress_interval_s": 0.25, "stop_grace_s": self.settings.cancel_grace_s, "nice": self.settings.worker_nice, "parent_pid": os.getpid(), "report_fd": w_fd}
+                "progress_interval_s": 0.25, "stop_grace_s": self.settings.cancel_grace_s, "nice": self.settings.worker_nice, "parent_pid": os.getpid()}
+        lease_s = self.settings.lease_s
+
+        def on_report(msg: dict) -> None:  # from the worker's reader thread, fenced by the attempt's token
+            apply_report(self.store, c.job_id, c.token, lease_s, msg)
+
         try:
-            proc = subprocess.Popen([sys.executable, "-m", "service.worker"], stdin=subprocess.PIPE,
-                                    stderr=subprocess.PIPE, cwd=os.getcwd(), env=_worker_env(), pass_fds=(w_fd,))
-            os.close(w_fd)
-            proc.stdin.write(json.dumps(spec).encode())
-            proc.stdin.close()
+            proc = JobProcess(spec, on_report, wall_s=wall, wall_time_grace_s=self.settings.wall_time_grace_s)
         except Exception:
-            os.close(r_fd)
             self.store.release(c.job_id, c.token, reason="worker could not be started")
             raise
-        slot = Slot(c, proc, time.monotonic() + wall + self.settings.wall_time_grace_s)
-        slot.reader = threading.Thread(target=self._apply_reports, args=(slot, r_fd), daemon=True,
-                                       name=f"reports-{proc.pid}")
-        slot.reader.start()
-        slot.err_reader = threading.Thread(target=_forward_stderr, args=(proc.stderr, slot.stderr_tail), daemon=True,
-                                           name=f"stderr-{proc.pid}")
-        slot.err_reader.start()
         with self.lock:
-            self.slots.append(slot)
+            self.slots.append(Slot(c, proc))
         log.info("job %s attempt %d: worker %d", c.job_id, c.attempt, proc.pid)
-
-    def _apply_reports(self, slot: Slot, fd: int) -> None:
-        """Apply a worker's reports to the database, fenced by its attempt's token, until it closes the pipe."""
-        c, lease_s = slot.claim, self.settings.lease_s
-        with os.fdopen(fd, "rb") as f:
-            for line in f:
-                try:
-                    msg = json.loads(line)
-                    op = msg.pop("op")
-                    if op == "heartbeat":
-                        self.store.heartbeat(c.job_id, c.token, lease_s, worker=msg.get("worker"))
-                    elif op == "progress":
-                        self.store.progress(c.job_id, c.token, msg["progress"])
-                    elif op == "finish":
-                        self.store.finish(c.job_id, c.token, **msg)
-                    elif op == "release":
-                        self.store.release(c.job_id, c.token, reason=msg.get("reason", "shutdown"))
-                except Exception:  # a lost report: the lease or the exit handling settles the job
-                    log.exception("job %s: could not apply a report of worker %d", c.job_id, slot.proc.pid)
 
     def _reap_exited(self) -> int:
         """Settle the jobs of exited workers; returns how many workers are still running."""
@@ -248,55 +203,18 @@ class WorkerPool:
         return left
 
     def _settle(self, s: Slot) -> None:
-        rc, c = s.proc.returncode, s.claim
-        if s.killed_for == "cancel":
-            self.store.finish(c.job_id, c.token, status="cancelled")
-        elif s.killed_for == "wall_time":
-            wall = s.deadline - s.started
-            self.store.finish(c.job_id, c.token, status="failed", error={
-                "reason": "wall_time", "detail": f"hard kill: the attempt ran {wall:.0f} s (options.max_wall_time_s "
-                                                 f"+ {self.settings.wall_time_grace_s:g} s grace)"})
-        elif s.killed_for == "shutdown":
-            self.store.release(c.job_id, c.token, reason="shutdown")
-        elif rc != 0 and out_of_memory_text("".join(s.stderr_tail)):
-            # died of an allocation it could not catch (e.g. glibc aborts when a library's thread-local
-            # storage cannot be allocated at the cap): a limit, not a lost worker -- not retried
-            log.warning("job %s: worker %d %s out of memory", c.job_id, s.proc.pid, _describe(rc))
-            self.store.finish(c.job_id, c.token, status="failed", error=memory_error(
-                self.settings.job_memory_mb, what=f"the worker process {_describe(rc)} at an allocation"))
+        """How the worker ended (:meth:`JobProcess.settlement`) written to the database; a worker that
+        settled its job already makes these writes no-ops (fenced by the token)."""
+        c, how = s.claim, s.proc.settlement()
+        if how is None:
+            return
+        op, kw = how
+        if op == "finish":
+            self.store.finish(c.job_id, c.token, **kw)
+        elif op == "release":
+            self.store.release(c.job_id, c.token, **kw)
         else:
-            # a worker that settled its job already makes these writes no-ops (fenced by the token)
-            st = self.store.lost(c.job_id, c.token, detail=f"worker process {s.proc.pid} {_describe(rc)}")
+            st = self.store.lost(c.job_id, c.token, **kw)
             if st:
-                log.warning("job %s: worker %d %s, job now %s", c.job_id, s.proc.pid, _describe(rc), st)
-
-
-def _signal(proc: subprocess.Popen, sig: int) -> None:
-    try:
-        proc.send_signal(sig)
-    except ProcessLookupError:
-        pass
-
-
-def _forward_stderr(pipe, tail: deque) -> None:
-    """Copy a worker's stderr to the service's, keeping its last lines (they tell how it died)."""
-    with pipe:
-        for raw in pipe:
-            line = raw.decode(errors="replace")
-            tail.append(line)
-            try:
-                sys.stderr.write(line)
-                sys.stderr.flush()
-            except (OSError, ValueError):  # the service's stderr is gone: keep draining the pipe
-                pass
-
-
-def _worker_env() -> dict:
-    env = dict(os.environ)
-    # the worker must import the same code as the service, wherever it was started from
-    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    env["PYTHONPATH"] = here + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    # one process per core already: a multi-threaded OpenBLAS in each of them oversubscribes the cores
-    # (measured on 2 busy cores: the initial guess's least-squares fit took 11.5 s instead of 1.2 s)
-    env.setdefault("OPENBLAS_NUM_THREADS", "1")
-    return env
+                log.warning("job %s: worker %d %s, job now %s", c.job_id, s.proc.pid,
+                            describe_exit(s.proc.proc.returncode), st)
