@@ -49,9 +49,11 @@ _OOM_TEXT = ("bad_alloc", "cannot allocate memory", "out of memory", "failed to 
 def out_of_memory_text(text: str) -> bool:
     """A worker's last stderr lines tell that it died of a failed allocation it could not catch (glibc's
     ``cannot allocate memory for thread-local data: ABORT`` when a library is loaded at the cap, an uncaught
-    ``std::bad_alloc``, OpenBLAS's ``Memory allocation still failed after 10 retries, giving up``)."""
+    ``std::bad_alloc``, OpenBLAS's ``Memory allocation still failed after 10 retries, giving up``, Python's
+    ``can't start new thread`` when a thread's stack cannot be mapped under the cap)."""
     text = text.lower()
-    return any(t in text for t in _OOM_TEXT + ("memoryerror", "memory allocation still failed"))  # OpenBLAS
+    return any(t in text for t in _OOM_TEXT + ("memoryerror", "memory allocation still failed",  # OpenBLAS
+                                               "can't start new thread"))
 
 
 def out_of_memory(exc: BaseException) -> bool:

@@ -1,4 +1,5 @@
-"""One attempt of one job, in its own process: ``python -m service.worker`` with a JSON spec on stdin.
+"""One attempt of one job, in its own process: ``python -m service.worker`` with a JSON spec on stdin
+(its first line), started by :class:`service.jobproc.JobProcess` for the local pool or a Dask task.
 
 Only plain data crosses the process boundary (the normalized request JSON); the NLP is built here.
 
@@ -8,6 +9,9 @@ attempt's lease token; the worker only reads (:meth:`Store.peek`).  A worker fro
 (SIGSTOP, a paused VM) therefore never holds a database lock -- with SQLite a writer frozen inside its
 transaction would stall every other writer.  Any object with the reporter methods (e.g. a
 :class:`~service.store.Store` for a remote executor with its own connection) can stand in for the pipe.
+Under a Dask task (``spec["control"] == "stdin"``) the worker has no database at all: its parent, the
+task, relays cancels as lines on stdin (:class:`ParentControl`), renews nothing itself (the replica
+does), and the worker dies with the Dask worker process (``PR_SET_PDEATHSIG``).
 
 Three threads of control:
 
@@ -27,7 +31,7 @@ Limits: the address space is capped with ``RLIMIT_AS`` before anything is built;
 fails at the cap (``MemoryError``, CasADi's ``std::bad_alloc``, a library that cannot be mapped:
 :func:`service.outcome.out_of_memory`) or Ipopt's ``Insufficient_Memory`` ends the job ``failed`` with
 reason ``memory_limit``, naming the cap and its value.  The wall-time backstop
-(SIGKILL) lives in the parent (:mod:`service.pool`).
+(SIGKILL) lives in the parent (:mod:`service.pool`, or the Dask task in :mod:`service.dask_executor`).
 """
 from __future__ import annotations
 
@@ -258,9 +262,76 @@ class Attempt:
                             error=memory_error(memory_mb, sol.status, "encoding the result"))
 
 
+class ParentControl:
+    """``check()`` for a worker without a database (``spec["control"] == "stdin"``, the Dask task's solver
+    process): its parent sends control lines on stdin after the spec (``{"op": "cancel"}``); the parent
+    closing the pipe means it is gone, and so is this process (the parent's lease decides the job).
+
+    Read without a thread of its own (non-blocking, from the watchdog's polls): a thread started before
+    the address-space cap would take its stack from the cap's budget (at 150 MB the watchdog's own thread
+    then could not start)."""
+
+    def __init__(self, fd: int, pending: bytes = b""):
+        self.fd, self.pending, self.cancel = fd, pending, False
+        os.set_blocking(fd, False)
+        self._parse()
+
+    def _parse(self) -> None:
+        *lines, self.pending = self.pending.split(b"\n")
+        for line in lines:
+            try:
+                op = json.loads(line).get("op") if line.strip() else None
+            except ValueError:
+                continue
+            if op == "cancel":
+                self.cancel = True
+
+    def check(self) -> tuple[bool, bool]:
+        while True:
+            try:
+                data = os.read(self.fd, 4096)
+            except BlockingIOError:
+                break
+            if not data:  # the parent closed the pipe: it is gone
+                os._exit(70)
+            self.pending += data
+        self._parse()
+        return True, self.cancel
+
+
+def _read_spec(fd: int = 0) -> tuple[dict, bytes]:
+    """The spec: stdin's first line (or all of it, when the parent closes stdin after it); the bytes after
+    that line are the start of the control lines."""
+    data = b""
+    while b"\n" not in data:
+        chunk = os.read(fd, 65536)
+        if not chunk:
+            break
+        data += chunk
+    line, _, rest = data.partition(b"\n")
+    return json.loads(line), rest
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """SIGKILL this process when the thread that started it ends (Linux ``PR_SET_PDEATHSIG``): a solver
+    must not outlive the Dask worker process that runs its task, even while it holds the GIL in a long C++
+    call (the watchdog's ``parent_pid`` check needs the GIL)."""
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # pragma: no cover - not Linux: the watchdog's check remains
+        pass
+    if os.getppid() != parent_pid:  # the parent died before the line above
+        os._exit(70)
+
+
 def main() -> int:
-    spec = json.loads(sys.stdin.read())
+    spec, rest = _read_spec()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the service decides
+    if spec.get("die_with_parent") and "parent_pid" in spec:
+        _die_with_parent(int(spec["parent_pid"]))
+    control = ParentControl(0, rest) if spec.get("control") == "stdin" else None
     # the API answers first: when the solvers and the HTTP server want the same cores, the scheduler gives
     # the server its slice at once (p99 of GET while both cores solve, bench/RESULTS.md); an otherwise idle
     # core still runs the solver at full speed
@@ -275,12 +346,17 @@ def main() -> int:
         casadi.load_nlpsol("ipopt")
         limit = int(spec["memory_mb"]) * 2**20
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
-    engine = make_engine(spec["db_url"])
     reporter = PipeReporter(spec["report_fd"], spec["job_id"], spec["token"]) if "report_fd" in spec else None
-    attempt = Attempt(spec, Store(engine), reporter)
+    if control is not None:  # no database: the parent relays cancels and renews the lease
+        attempt = Attempt(spec, None, reporter, check=control.check)
+        engine = None
+    else:
+        engine = make_engine(spec["db_url"])
+        attempt = Attempt(spec, Store(engine), reporter)
     signal.signal(signal.SIGTERM, lambda *_: attempt.request_stop("shutdown"))
     attempt.run()
-    engine.dispose()
+    if engine is not None:
+        engine.dispose()
     return 0
 
 

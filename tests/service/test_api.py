@@ -11,7 +11,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from service.app import create_app
-from service.outcome import classify, out_of_memory
+from service.outcome import classify, out_of_memory, out_of_memory_text
 from service.settings import Settings
 
 TINY = {"preset": "paper-normal", "options": {"max_iter": 3, "hessian": "limited-memory"}}
@@ -251,3 +251,14 @@ def _chained(outer, inner):
 ])
 def test_out_of_memory_is_told_by_the_exception(exc, oom):
     assert out_of_memory(exc) is oom
+
+
+@pytest.mark.parametrize("tail, oom", [
+    ("Memory allocation still failed after 10 retries, giving up.\n", True),     # OpenBLAS, at 150 MB
+    ("Traceback (most recent call last):\n...\nMemoryError\n", True),
+    # the watchdog thread of a worker at its cap (seen at 150 MB under a Dask task: its stack not mapped)
+    ("    _start_new_thread(self._bootstrap, ())\nRuntimeError: can't start new thread\n", True),
+    ("Traceback (most recent call last):\n...\nKeyError: 'x'\n", False),
+])
+def test_out_of_memory_is_told_by_the_stderr_tail(tail, oom):
+    assert out_of_memory_text(tail) is oom
