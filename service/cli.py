@@ -35,6 +35,9 @@ def add_commands(sub, solve_parser: argparse.ArgumentParser | None = None) -> No
                    help="where solves run: local worker processes (default) or a Dask cluster (RUNPREDICT_EXECUTOR)")
     s.add_argument("--scheduler", help="with --executor dask: the scheduler address, e.g. tcp://HOST:8786 "
                    "(RUNPREDICT_SCHEDULER)")
+    s.add_argument("--dask-isolation", choices=["process", "thread"],
+                   help="with --executor dask: solve in a child process of the Dask worker with the local pool's "
+                        "limits (process, the default) or in the worker's thread (RUNPREDICT_DASK_ISOLATION)")
     s.add_argument("--log-level", dest="log_level", default="info",
                    choices=["critical", "error", "warning", "info", "debug"])
     s.set_defaults(func=cmd_serve)
@@ -128,7 +131,7 @@ def cmd_serve(a) -> int:
     from .app import create_app
     settings = _settings(a, ("host", "port", "workers", "database_url", "data_dir", "lease_s", "job_wall_time_s",
                              "job_memory_mb", "shutdown_grace_s", "playback_port", "playback", "executor",
-                             "scheduler"))
+                             "scheduler", "dask_isolation"))
     logging.basicConfig(level=a.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     config = uvicorn.Config(create_app(settings), host=settings.host, port=settings.port, log_level=a.log_level,
                             timeout_graceful_shutdown=max(1, int(min(5.0, settings.shutdown_grace_s))),

@@ -8,21 +8,35 @@ Any number of replicas can share one database and one cluster: a job is claimed 
 and every replica reaps expired leases (a dead replica's jobs come back to the queue).
 
 Division of work (the Dask counterpart of :mod:`service.pool`, with the same :class:`service.worker.Attempt`
-running in the task):
+and, by default, the same solver process per attempt):
 
-* the task (:func:`solve_task`, on a stock ``dask worker`` with runpredict installed) needs no database:
-  it sends ``start``, ``progress`` and early settlements (a cancel, settled before ``solve()`` returns) as
-  small messages with ``Worker.log_event`` on this replica's topic, and returns its terminal report (with
-  the result JSON) as the task's value.  It polls two ``distributed.Event``\\ s named after the token,
-  ``runpredict-cancel-{token}`` (a cancel: Ipopt stops at its next iteration, ``cancelled``) and
-  ``runpredict-stop-{token}`` (this attempt no longer owns the job: stop, settle nothing), and it stops too
-  when Dask has released its key (the replica that wanted it is gone);
+* the task (:func:`solve_task`, on a stock ``dask worker`` with runpredict installed) needs no database.
+  By default (``RUNPREDICT_DASK_ISOLATION=process``) it starts the attempt in a child process of the Dask
+  worker, exactly as the local pool starts one (:class:`service.jobproc.JobProcess`: ``python -m
+  service.worker``, its address space capped with ``RLIMIT_AS`` at ``RUNPREDICT_JOB_MEMORY_MB``, reports as
+  JSON lines on a pipe, killed with the Dask worker process by ``PR_SET_PDEATHSIG``).  The task forwards
+  the child's ``start``, ``progress`` and early settlements (a cancel, a limit) as small messages with
+  ``Worker.log_event`` on this replica's topic, and returns its terminal report (with the result JSON) as
+  the task's value.  It polls two ``distributed.Event``\ s named after the token every ``TASK_POLL_S``,
+  ``runpredict-cancel-{token}`` (a cancel: relayed to the child on its stdin, Ipopt stops at its next
+  iteration, ``cancelled``; the child's own watchdog settles it after ``cancel_grace_s`` and exits; the task
+  SIGKILLs a child still running ``cancel_grace_s + 0.5 s`` after it saw the cancel) and
+  ``runpredict-stop-{token}`` (this attempt no longer owns the job: SIGKILL, settle nothing); it also kills
+  the child when Dask has released its key (the replica that wanted it is gone) and at the hard wall
+  time, ``max_wall_time_s + wall_time_grace_s`` after it started it (``failed`` / ``wall_time``, ``hard
+  kill``).  A child that died on its own is read as the local pool reads a dead worker
+  (:meth:`JobProcess.settlement`): out of memory on its stderr -> ``failed`` / ``memory_limit`` naming the
+  cap; anything else -> the attempt is lost (requeued; ``worker_lost`` after ``max_attempts``).  The Dask
+  worker process survives all of these.  ``RUNPREDICT_DASK_ISOLATION=thread`` runs the attempt in the
+  task's own thread instead (no process start per job; no memory cap, and a cancel or the wall time stop
+  the solve only at its next check: an Ipopt iteration or a build stage);
 * the replica renews the leases of its in-flight claims from its own process every ``heartbeat_s``,
   turns cancel requests it reads from the database (any replica may have taken the ``:cancel``) into the
-  cancel event, and enforces the limits: a cancel still pending ``cancel_grace_s + 0.5 s`` after it was
+  cancel event, and backs the limits up: a cancel still pending ``cancel_grace_s + 0.5 s`` after it was
   asked is settled ``cancelled`` here; a task running longer than ``max_wall_time_s + wall_time_grace_s``
-  is settled ``failed`` / ``wall_time`` here.  Either way the task is told to stop (a Dask task cannot be
-  killed from outside: its thread frees the worker at its next check, an Ipopt iteration or a build stage).
+  (+ ``BACKSTOP_MARGIN_S`` in process isolation, where the task kills first) is settled ``failed`` /
+  ``wall_time`` here.  Either way the task is told to stop (the stop event: in process isolation it
+  SIGKILLs its child; in thread isolation its thread frees the worker at its next check).
 
 Faults:
 
@@ -33,13 +47,15 @@ Faults:
   fenced by the token: one terminal write, one result, whatever Dask does;
 * the scheduler restarted (it forgets every task): the client reconnects (or is made anew) and its
   futures come back cancelled; every claim this replica still holds is resubmitted under the same key;
-* the replica dies: its client's tasks are released (they stop at their next check), its leases expire
+* the replica dies: its client's tasks are released (they kill their solver process, or in thread
+  isolation stop at their next check), its leases expire
   and another replica requeues and reclaims the jobs.
 
-Memory: a Dask worker process is shared by every task it runs, so the local pool's per-process
-``RLIMIT_AS`` is not applied; cap the memory with ``dask worker --memory-limit`` (the nanny restarts a
-worker that exceeds it; that counts as a lost worker).  ``RUNPREDICT_JOB_MEMORY_MB`` still names the limit
-in the classification of an allocation failure in the solver.
+Memory: in process isolation each attempt has its own process and the local pool's cap
+(``RUNPREDICT_JOB_MEMORY_MB``, an ``RLIMIT_AS`` on the child, which ``dask worker --memory-limit`` does not
+see: that limit watches the worker process, which holds no NLP).  In thread isolation the Dask worker
+process is shared by every task it runs, so no per-job cap is applied; ``dask worker --memory-limit`` caps it
+(the nanny restarts a worker that exceeds it; that counts as a lost run).
 """
 from __future__ import annotations
 
@@ -48,6 +64,7 @@ import logging
 import os
 import queue
 import socket
+import sys
 import threading
 import time
 import uuid
@@ -62,6 +79,8 @@ log = logging.getLogger("runpredict.dask")
 TICK_S = 0.25                # executor loop period (results, cancels, limits)
 CANCEL_KILL_MARGIN_S = 0.5   # as service.pool: a cancel pending cancel_grace_s + this is settled here
 TASK_POLL_S = 0.5            # the task's Event polling period (two small scheduler RPCs each)
+PROC_TICK_S = 0.05           # the task's loop period while its solver process runs (kills, its exit)
+BACKSTOP_MARGIN_S = 2.0      # the replica's wall-time backstop waits this much longer than the task's own kill
 KEY_PREFIX = "runpredict-"
 RERUN_DETAIL = "dask ran the task again: its previous run was lost (its worker died, or the scheduler restarted)"
 
@@ -69,18 +88,35 @@ RERUN_DETAIL = "dask ran the task again: its previous run was lost (its worker d
 # ====================================================================== the task (on a Dask worker)
 class _DaskReporter:
     """The reporter of :class:`service.worker.Attempt` inside a Dask task: small messages go out at once
-    with ``log_event`` (thread-safe on the worker); the terminal report is kept and returned by the task."""
+    with ``log_event`` (thread-safe on the worker); the terminal report is kept and returned by the task.
+    The first settlement wins (as the token's fence does in the database): a later one is neither kept
+    nor sent.  ``solver_process``: the attempt runs in a child process, whose PID its ``start`` names
+    after the Dask worker process's."""
 
-    def __init__(self, worker, topic: str, token: str, run: str):
+    def __init__(self, worker, topic: str, token: str, run: str, solver_process: bool = False):
         self.worker, self.topic, self.token, self.run = worker, topic, token, run
+        self.solver_process = solver_process
         self.final: Optional[dict] = None
         self.lock = threading.Lock()
 
     def _send(self, op: str, **kw) -> None:
         self.worker.log_event(self.topic, {"op": op, "token": self.token, "run": self.run, **kw})
 
+    def _keep(self, final: dict) -> bool:
+        with self.lock:
+            if self.final is not None:
+                return False
+            self.final = final
+            return True
+
+    def started(self, solver_pid: int) -> None:
+        """The solver process is running: ``HOST:PID tcp://ADDRESS solver:CHILD`` (the Dask worker first)."""
+        self._send("start", proc=f"{socket.gethostname()}:{os.getpid()} {self.worker.address} solver:{solver_pid}")
+
     def heartbeat(self, job_id, token, lease_s, worker=None):
-        if worker is not None:  # the first one names the process; the replica renews the lease itself
+        # the first one names the process (in process isolation the task has named it already: started());
+        # the replica renews the lease itself
+        if worker is not None and not self.solver_process:
             self._send("start", proc=f"{worker} {self.worker.address}")
 
     def progress(self, job_id, token, progress):
@@ -88,33 +124,36 @@ class _DaskReporter:
         return True
 
     def finish(self, job_id, token, **kw):
-        with self.lock:
-            if self.final is None:
-                self.final = {"op": "finish", **kw}
-        if kw.get("result") is None:  # small: settle at once (a cancel before solve() has returned)
+        if self._keep({"op": "finish", **kw}) and kw.get("result") is None:
+            # small: settle at once (a cancel before solve() has returned, a limit)
             self._send("finish", **{k: v for k, v in kw.items() if k != "result"})
 
     def release(self, job_id, token, reason="shutdown"):
-        with self.lock:
-            if self.final is None:
-                self.final = {"op": "release", "reason": reason}
+        self._keep({"op": "release", "reason": reason})
+
+    def lost(self, job_id, token, detail="the solver process was lost"):
+        self._keep({"op": "lost", "detail": detail})
 
 
 def solve_task(spec: dict) -> dict:
     """One run of one attempt on a Dask worker (plain data in, plain data out).  Returns ``{"run": id,
-    "final": {"op": "finish", ...} | {"op": "release", ...} | None}``."""
+    "final": {"op": "finish" | "release" | "lost", ...} | None}``.
+
+    ``spec["isolation"]``: ``"process"`` (the default) solves in a child process (:func:`_run_in_process`),
+    ``"thread"`` in this thread (:func:`_run_in_thread`)."""
     from distributed import Event, get_client, get_worker
 
     from .models import FAILED
-    from .worker import Attempt
 
     worker = get_worker()
     key = worker.get_current_task()
     run = uuid.uuid4().hex
     token = spec["token"]
-    reporter = _DaskReporter(worker, spec["topic"], token, run)
+    isolation = spec.get("isolation", "process")
+    reporter = _DaskReporter(worker, spec["topic"], token, run, solver_process=isolation == "process")
     if worker.state.nthreads != 1:
-        # Ipopt in parallel threads of one process is not safe (casadi #2929, #3456)
+        # Ipopt in parallel threads of one process is not safe (casadi #2929, #3456); one solve per worker
+        # process also keeps the worker's own resources to one job in process isolation
         reporter._send("start", proc=f"{socket.gethostname()}:{os.getpid()} {worker.address}")
         return {"run": run, "final": {"op": "finish", "status": FAILED, "error": {
             "reason": "internal", "detail": f"the Dask worker {worker.address} runs {worker.state.nthreads} "
@@ -128,9 +167,88 @@ def solve_task(spec: dict) -> dict:
         released = ts is None or ts.state == "cancelled"  # nobody wants the result any more
         return (not released and not stop.is_set(), cancel.is_set())
 
-    attempt = Attempt(spec, reporter=reporter, check=check, hard_exit=False)
-    attempt.run()
+    if isolation == "thread":
+        _run_in_thread(spec, reporter, check)
+    else:
+        _run_in_process(spec, reporter, check)
     return {"run": run, "final": reporter.final}
+
+
+def _run_in_thread(spec: dict, reporter: _DaskReporter, check) -> None:
+    """The attempt in the task's own thread: its watchdog polls ``check`` and settles a cancel it cannot
+    bring about in time, but the solve stops only at its next check (no memory cap, nothing killed)."""
+    from .worker import Attempt
+    Attempt(spec, reporter=reporter, check=check, hard_exit=False).run()
+
+
+def _run_in_process(spec: dict, reporter: _DaskReporter, check) -> None:
+    """The attempt in a child process of this Dask worker (:class:`service.jobproc.JobProcess`, as the
+    local pool runs it): capped with ``RLIMIT_AS`` at ``memory_mb``, its reports forwarded through the
+    reporter.  Every ``TASK_POLL_S`` this thread polls ``check``: a cancel is relayed to the child (it stops
+    at its next check, or its own watchdog settles ``cancelled`` after ``stop_grace_s`` and exits) and the
+    child is SIGKILLed if it is still running ``cancel_kill_after_s`` later; it is SIGKILLed at once when
+    the attempt no longer owns the job (the stop event, the key released) and at ``wall_s +
+    wall_time_grace_s`` (``failed`` / ``wall_time``).  A child that ended without settling is read as the
+    local pool reads it (:meth:`JobProcess.settlement`: out of memory, lost, ...)."""
+    from .jobproc import JobProcess, apply_report
+
+    job_id, token, lease_s = spec["job_id"], spec["token"], spec["lease_s"]
+    child_spec = {k: spec[k] for k in ("job_id", "token", "attempt", "request_json", "lease_s", "heartbeat_s",
+                                       "memory_mb", "progress_interval_s", "stop_grace_s") if k in spec}
+    child_spec.update(control="stdin", parent_pid=os.getpid(), die_with_parent=True,
+                      nice=int(spec.get("nice", 0)))  # 0: the Dask worker's own niceness (runpredict worker --nice)
+    kill_after = float(spec.get("cancel_kill_after_s", float(spec.get("stop_grace_s", 0.75)) + CANCEL_KILL_MARGIN_S))
+    proc = JobProcess(child_spec, lambda msg: apply_report(reporter, job_id, token, lease_s, msg),
+                      wall_s=float(spec.get("wall_s", 3600.0)), wall_time_grace_s=float(spec.get("wall_time_grace_s", 120.0)),
+                      control=True, name="solver process")
+    # the events are polled in a thread of their own: a slow or unreachable scheduler must not hold up the
+    # kills below (the hard wall time is this thread's own clock)
+    asked = {"lost": False, "cancel": False}
+    done = threading.Event()
+
+    def poll_events() -> None:
+        while not done.wait(TASK_POLL_S):
+            try:
+                owner, cancelled = check()
+            except Exception as e:  # the scheduler is briefly unreachable: keep going (the lease covers it)
+                print(f"runpredict dask task {job_id}: check failed: {e!r}", file=sys.stderr)
+                continue
+            asked["lost"] |= not owner
+            asked["cancel"] |= cancelled
+
+    try:
+        reporter.started(proc.pid)
+        threading.Thread(target=poll_events, name=f"events-{job_id}", daemon=True).start()
+        cancel_seen = None
+        while proc.poll() is None:
+            now = time.monotonic()
+            if proc.killed_for is None:
+                if asked["lost"]:
+                    proc.kill("lost")
+                elif asked["cancel"] and cancel_seen is None:
+                    cancel_seen = now
+                    proc.tell("cancel")
+            if proc.killed_for is None:
+                if cancel_seen is not None and now - cancel_seen > kill_after:
+                    print(f"runpredict dask task {job_id}: cancel not honoured in time, killing solver process "
+                          f"{proc.pid}", file=sys.stderr)
+                    proc.kill("cancel")
+                elif now > proc.deadline:
+                    print(f"runpredict dask task {job_id}: wall-time backstop, killing solver process {proc.pid}",
+                          file=sys.stderr)
+                    proc.kill("wall_time")
+            time.sleep(PROC_TICK_S)
+        proc.wait_exited()  # every report applied (the result may be a few MB on the pipe)
+    except BaseException:
+        proc.kill("lost")
+        raise
+    finally:
+        done.set()
+        proc.close()
+    how = proc.settlement()
+    if how is not None:
+        op, kw = how
+        getattr(reporter, op)(job_id, token, **kw)
 
 
 def count_runpredict_tasks(processing: dict) -> set:
@@ -174,6 +292,9 @@ class DaskExecutor:
         self.client = None
         self.last_error: Optional[str] = None
         self.cancel_kill_after_s = settings.cancel_grace_s + CANCEL_KILL_MARGIN_S
+        # with a solver process the task kills it at the hard wall time itself: the replica's settlement is
+        # the backstop (a task that cannot report: its worker hung, the scheduler unreachable)
+        self.backstop_margin_s = BACKSTOP_MARGIN_S if settings.dask_isolation == "process" else 0.0
         self.cluster_threads = 0                  # solver threads of the cluster, as last seen (_capacity)
 
     # ------------------------------------------------------------ lifecycle
@@ -308,13 +429,17 @@ class DaskExecutor:
         return {"job_id": c.job_id, "token": c.token, "attempt": c.attempt, "request_json": c.request_json,
                 "topic": self.topic, "lease_s": self.settings.lease_s, "heartbeat_s": self.settings.heartbeat_period_s,
                 "memory_mb": self.settings.job_memory_mb, "progress_interval_s": 0.25,
-                "stop_grace_s": self.settings.cancel_grace_s}
+                "stop_grace_s": self.settings.cancel_grace_s, "isolation": self.settings.dask_isolation,
+                "cancel_kill_after_s": self.cancel_kill_after_s, "wall_time_grace_s": self.settings.wall_time_grace_s,
+                "wall_s": self._wall_s(c)}
+
+    def _wall_s(self, c: Claim) -> float:
+        req = json.loads(c.request_json)
+        return float(req.get("options", {}).get("max_wall_time_s", self.settings.job_wall_time_s))
 
     def _submit(self, c: Claim, flight: Optional[Flight] = None) -> None:
-        req = json.loads(c.request_json)
         if flight is None:
-            wall = float(req.get("options", {}).get("max_wall_time_s", self.settings.job_wall_time_s))
-            flight = Flight(c, f"{KEY_PREFIX}{c.job_id}-{c.token}", wall)
+            flight = Flight(c, f"{KEY_PREFIX}{c.job_id}-{c.token}", self._wall_s(c))
         try:
             flight.future = self.client.submit(solve_task, self._spec(c), key=flight.key, pure=False, retries=0)
         except Exception:
@@ -407,6 +532,10 @@ class DaskExecutor:
             self.store.finish(c.job_id, c.token, **final)
         elif op == "release":
             self.store.release(c.job_id, c.token, reason=final.get("reason", "shutdown"))
+        elif op == "lost":  # the solver process died (not of a limit): as a lost local worker
+            st = self.store.lost(c.job_id, c.token, detail=final.get("detail", "the solver process was lost"))
+            if st:
+                log.warning("job %s: %s, job now %s", c.job_id, final.get("detail"), st)
 
     def _enforce_limits(self) -> None:
         with self.lock:
@@ -426,7 +555,7 @@ class DaskExecutor:
                     log.warning("job %s: cancel not honoured in time, settled here", c.job_id)
                     self.store.finish(c.job_id, c.token, status="cancelled")
                     self._drop(f, stop=True)
-            elif f.started is not None and now > f.started + f.wall_s + self.settings.wall_time_grace_s:
+            elif f.started is not None and now > f.started + f.wall_s + self.settings.wall_time_grace_s + self.backstop_margin_s:
                 log.warning("job %s: wall-time backstop, settled here", c.job_id)
                 self.store.finish(c.job_id, c.token, status="failed", error={
                     "reason": "wall_time", "detail": f"hard limit: the attempt ran {now - f.started:.0f} s "

@@ -38,6 +38,15 @@ class Settings(BaseSettings):
                                               "processes of this service) or 'dask' (tasks on a Dask cluster)")
     scheduler: Optional[str] = Field(None, description="with executor 'dask': the Dask scheduler address, "
                                      "e.g. tcp://10.0.0.5:8786")
+    dask_isolation: Literal["process", "thread"] = Field("process", description="with executor 'dask': "
+                                                         "'process' (default): each task solves in a child process "
+                                                         "of its Dask worker, with the local pool's limits (the "
+                                                         "JOB_MEMORY_MB address-space cap, SIGKILL on a cancel past "
+                                                         "its grace, at the hard wall time, when the task is "
+                                                         "released); 'thread': in the worker's own thread (no new "
+                                                         "process per job, ~0.5 s less overhead; no memory cap, a "
+                                                         "cancel or the wall time stops the solve only at its next "
+                                                         "check)")
     # per-job limits
     job_wall_time_s: float = Field(3600.0, gt=0, le=86400, description="upper bound of options.max_wall_time_s")
     wall_time_grace_s: float = Field(120.0, ge=0, le=3600, description="hard kill at max_wall_time_s + this "

@@ -9,7 +9,13 @@ terminal state event per job), also when a Dask worker process is SIGKILLed mid-
 task; the rerun is the job's second attempt) and when the replica that claimed a job is SIGKILLed mid-solve
 (its task stops, the other replica requeues and solves the job) or SIGTERMed (it hands the job back at once,
 the attempt not counted); progress is seen through the API; a
-running job cancelled through the other replica ends ``cancelled`` with no result."""
+running job cancelled through the other replica ends ``cancelled`` with no result.
+
+The local pool's limits on Dask (each task solves in a child process of its Dask worker process): a job
+over its ``JOB_MEMORY_MB`` cap ends ``failed`` / ``memory_limit`` and the Dask worker then solves other
+jobs; a cancel while the solver process reaches no check (SIGSTOPped) kills it within the API's 2 s; the
+hard wall time kills it; a Dask worker SIGKILLed takes its solver process with it.  The thread isolation
+(``DASK_ISOLATION=thread``) still solves."""
 from __future__ import annotations
 
 import json
@@ -28,7 +34,7 @@ from service.db import make_engine
 from service.models import JobEvent, Result
 from service.settings import Settings
 
-from svc_fixtures import TERMINAL, Service, converging, pg_url, service_factory, tiny  # noqa: F401
+from svc_fixtures import TERMINAL, Service, alive, converging, pg_url, service_factory, tiny  # noqa: F401
 
 pytestmark = pytest.mark.slow
 
@@ -111,6 +117,31 @@ def solving_pid(job: dict):
     return int(w.split()[0].rsplit(":", 1)[1])
 
 
+def solver_pid(job: dict):
+    """The PID of the attempt's solver process (a child of the Dask worker process), from ``worker``
+    (``HOST:PID tcp://ADDRESS solver:CHILD``); None before the task started it."""
+    w = (job.get("worker") or "").split()
+    return int(w[-1].split(":", 1)[1]) if w and w[-1].startswith("solver:") else None
+
+
+def dask_worker_pid(job: dict) -> int:
+    return int(job["worker"].split()[0].rsplit(":", 1)[1])
+
+
+def wait_dead(pid: int, timeout: float = 10) -> float:
+    t0 = time.monotonic()
+    while alive(pid):
+        assert time.monotonic() - t0 < timeout, f"process {pid} still alive"
+        time.sleep(0.05)
+    return time.monotonic() - t0
+
+
+def cluster_worker_pids(cluster: "Cluster") -> set:
+    from distributed import Client
+    with Client(cluster.address, timeout=30) as c:
+        return set(c.run(os.getpid).values())   # each worker process's own PID, asked through the scheduler
+
+
 def wait_cluster_idle(cluster: Cluster, timeout: float = 60) -> None:
     """Until the scheduler processes no runpredict task (every task that was told to stop has ended)."""
     from distributed import Client
@@ -161,19 +192,25 @@ def test_cancel_through_the_other_replica_stops_the_dask_task(cluster, pg_url, s
     wait_cluster_idle(cluster)  # the task stopped: its worker thread is free
 
 
-def test_hard_wall_time_settles_the_job_and_stops_the_dask_task(cluster, pg_url, service_factory):
+def test_hard_wall_time_kills_the_solver_process_and_the_dask_worker_lives_on(cluster, pg_url, service_factory):
     """Past ``max_wall_time_s + wall_time_grace_s`` (here: inside the NLP build, before Ipopt's own clock
-    runs) the replica settles the job ``failed`` / ``wall_time`` and tells the task to stop; the task stops
-    at the build's next check (the next test needs both worker threads)."""
+    runs) the task SIGKILLs its solver process and settles the job ``failed`` / ``wall_time`` as the local
+    pool does (``hard kill``); the Dask worker process is not touched, and its thread is free at once (the
+    next test needs both worker threads)."""
     s = service_factory(pg_url, executor="dask", scheduler=cluster.address, lease_s=5,
                         wall_time_grace_s=0.5).start()
     job = s.submit(tiny(2000, max_wall_time_s=0.5))
+    running = s.wait(job["id"], lambda j: solver_pid(j) is not None or j["status"] in TERMINAL, timeout=120,
+                     what="the solver process")
     end = s.wait_terminal(job["id"], timeout=120)
     assert end["status"] == "failed" and end["error"]["reason"] == "wall_time", end
-    assert "hard limit" in end["error"]["detail"] and end["attempts"] == 1 and not end["result_available"]
+    assert "hard kill" in end["error"]["detail"] and end["attempts"] == 1 and not end["result_available"], end
     facts = db_facts(pg_url, job["id"])
     assert facts["results"] == 0 and facts["terminal_events"] == 1, facts
-    wait_cluster_idle(cluster)
+    if solver_pid(running) is not None:
+        wait_dead(solver_pid(running), timeout=5)
+    assert alive(dask_worker_pid(end)) and dask_worker_pid(end) in cluster_worker_pids(cluster)
+    wait_cluster_idle(cluster, timeout=10)
 
 
 def test_ten_jobs_two_replicas_a_worker_sigkilled_mid_solve_each_succeed_once(cluster, pg_url, service_factory):
@@ -183,17 +220,20 @@ def test_ten_jobs_two_replicas_a_worker_sigkilled_mid_solve_each_succeed_once(cl
     jobs = [(a, b)[i % 2].submit(converging(400 + i)) for i in range(10)]
     ids = [j["id"] for j in jobs]
 
-    killed = victim = None
+    killed = victim = orphan = None
     t0 = time.monotonic()
     while killed is None and time.monotonic() - t0 < 120:
         for job_id in ids[:2]:
-            pid = solving_pid(a.job(job_id))
+            j = a.job(job_id)
+            pid = solving_pid(j)
             if pid is not None:
-                os.kill(pid, signal.SIGKILL)
-                killed, victim = pid, job_id
+                os.kill(pid, signal.SIGKILL)   # the Dask worker process, not its solver process
+                killed, victim, orphan = pid, job_id, solver_pid(j)
                 break
         time.sleep(0.05)
     assert killed is not None, "no job was caught mid-solve"
+    assert orphan is not None and orphan != killed
+    wait_dead(orphan, timeout=5)  # the solver process dies with its Dask worker process (PR_SET_PDEATHSIG)
 
     ends = {}
     for job_id in ids:
@@ -300,3 +340,88 @@ def test_a_replica_sigtermed_mid_solve_hands_the_job_back_and_the_other_solves_i
     requeued = [s for s in facts["states"] if s["status"] == "queued"][1:]
     assert len(requeued) == 1 and requeued[0].get("requeued") == "shutdown", why
     wait_cluster_idle(cluster)
+
+
+@pytest.mark.parametrize("cap_mb,preset", [(150, "paper-normal"), (500, "paper-fullbody")])
+def test_a_job_over_its_memory_cap_fails_memory_limit_and_the_dask_worker_solves_the_next(
+        cluster, pg_url, service_factory, cap_mb, preset):
+    """The local pool's memory cap on Dask: the task's solver process runs under ``RLIMIT_AS`` =
+    ``RUNPREDICT_JOB_MEMORY_MB`` (the Dask workers here have no ``--memory-limit``).  At 150 MB the solver
+    process dies of an allocation it cannot catch (read on its stderr), at 500 MB CasADi's full-body
+    derivative construction fails with ``std::bad_alloc`` (caught in the solver process): either way the
+    job fails at once with ``memory_limit`` naming the cap, not ``worker_lost``, and is not retried.  The
+    Dask worker process lives on (same PID, still on the scheduler) and then solves other jobs."""
+    capped = service_factory(pg_url, executor="dask", scheduler=cluster.address, lease_s=5,
+                             job_memory_mb=cap_mb).start()
+    job = capped.submit({**tiny(3), "preset": preset})
+    end = capped.wait_terminal(job["id"], timeout=180)
+    assert end["status"] == "failed" and end["error"]["reason"] == "memory_limit", end
+    assert end["error"]["limit_mb"] == cap_mb
+    assert f"RUNPREDICT_JOB_MEMORY_MB = {cap_mb} MB" in end["error"]["detail"]
+    assert "/" not in end["error"]["detail"].replace("std::bad_alloc", "")  # no source paths leak
+    assert end["attempts"] == 1 and not end["result_available"]  # a limit is not retried
+    facts = db_facts(pg_url, job["id"])
+    assert facts["results"] == 0 and facts["terminal_events"] == 1, facts
+    assert [s_["status"] for s_ in facts["states"]] == ["queued", "running", "failed"], facts
+    dask_pid, child = dask_worker_pid(end), solver_pid(end)
+    assert child is not None and child != dask_pid, end
+    wait_dead(child, timeout=5)
+    assert alive(dask_pid) and dask_pid in cluster_worker_pids(cluster)
+    wait_cluster_idle(cluster, timeout=10)
+    capped.stop()
+
+    # the same Dask worker process solves the next jobs (2 at a time: one on each worker)
+    s = service_factory(pg_url, executor="dask", scheduler=cluster.address, lease_s=5).start()
+    seen = set()
+    for round_ in range(3):
+        jobs = [s.submit(tiny(3 + 2 * round_ + i)) for i in range(2)]
+        for j in jobs:
+            e = s.wait_terminal(j["id"], timeout=120)
+            assert e["status"] == "failed" and e["error"]["reason"] == "solver" and e["result_available"], e
+            seen.add(dask_worker_pid(e))
+        if dask_pid in seen:
+            break
+    assert dask_pid in seen, (dask_pid, seen)
+    assert alive(dask_pid)
+
+
+def test_a_cancel_kills_a_solver_process_that_does_not_cooperate(cluster, pg_url, service_factory):
+    """A cancel while the solver reaches no check at all: its process is SIGSTOPped mid-solve (neither
+    Ipopt's callback nor its watchdog thread runs; in thread isolation the task would hold its worker until
+    the solve ended).  The job is ``cancelled`` within the API's 2 s (``cancel_grace_s`` + 0.5 s after the
+    request), the solver process is SIGKILLed, and the Dask worker's thread is free at once; the worker
+    process itself is untouched."""
+    (a,) = replicas(service_factory, pg_url, cluster, n=1)
+    job = a.submit(tiny(5000))
+    j = a.wait(job["id"], lambda j: solving_pid(j) is not None, timeout=120, what="Ipopt progress")
+    child, dask_pid = solver_pid(j), dask_worker_pid(j)
+    os.kill(child, signal.SIGSTOP)
+    try:
+        t0 = time.monotonic()
+        r = a.client.post(f"/v1/jobs/{job['id']}:cancel")
+        assert r.status_code == 202, r.text
+        end = a.wait_terminal(job["id"], timeout=10)
+        took = time.monotonic() - t0
+        dead_after = took + wait_dead(child, timeout=5)
+    finally:
+        if alive(child):  # pragma: no cover - never leave a stopped solver behind
+            os.kill(child, signal.SIGKILL)
+    assert end["status"] == "cancelled" and not end["result_available"], end
+    assert took < 2.0 + 1.0, took   # the API promises 2 s; 1 s of slack for a loaded machine
+    assert dead_after < 4.0, dead_after
+    facts = db_facts(pg_url, job["id"])
+    assert facts["results"] == 0 and facts["terminal_events"] == 1, facts
+    assert alive(dask_pid) and dask_pid in cluster_worker_pids(cluster)
+    wait_cluster_idle(cluster, timeout=5)
+
+
+def test_thread_isolation_solves_in_the_dask_worker_process(cluster, pg_url, service_factory):
+    """``RUNPREDICT_DASK_ISOLATION=thread`` keeps the old way: the attempt runs in the Dask worker's own
+    thread (no solver process: ``worker`` names the Dask worker process only)."""
+    s = service_factory(pg_url, executor="dask", scheduler=cluster.address, lease_s=5,
+                        dask_isolation="thread").start()
+    job = s.submit(tiny(4))
+    end = s.wait_terminal(job["id"], timeout=120)
+    assert end["status"] == "failed" and end["error"]["reason"] == "solver" and end["result_available"], end
+    assert solver_pid(end) is None and end["progress"]["iteration"] == 4, end
+    assert dask_worker_pid(end) in cluster_worker_pids(cluster)
