@@ -3,7 +3,8 @@ solver worker processes.  ``create_app(settings)`` builds the FastAPI app; ``run
 
 Modules: ``settings`` (RUNPREDICT_* configuration), ``models`` (tables and job states), ``db`` (SQLite
 and PostgreSQL engines), ``store`` (the queue: claims, leases, fencing), ``worker`` (one attempt in its
-own process, or one Dask task), ``pool`` (the local executor), ``dask_executor`` (the Dask executor:
+own process, or one Dask task), ``jobproc`` (that process started, watched and killed, for both
+executors), ``pool`` (the local executor), ``dask_executor`` (the Dask executor:
 tasks on a Dask distributed cluster, ``docs/scale-out.md``), ``outcome`` (solver status -> job state), ``convert`` and
 ``schemas`` (wire types), ``api`` (routes), ``errors`` (problem+json), ``migrate``, ``cli``.
 """

@@ -44,7 +44,7 @@ class Settings(BaseSettings):
                                                          "JOB_MEMORY_MB address-space cap, SIGKILL on a cancel past "
                                                          "its grace, at the hard wall time, when the task is "
                                                          "released); 'thread': in the worker's own thread (no new "
-                                                         "process per job, ~0.5 s less overhead; no memory cap, a "
+                                                         "process per job, ~0.5-2 s less overhead; no memory cap, a "
                                                          "cancel or the wall time stops the solve only at its next "
                                                          "check)")
     # per-job limits
