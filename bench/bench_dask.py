@@ -8,7 +8,8 @@ fixed iteration count, ``reuse_result: false``), so every job costs the same.
 
 * throughput: ``--batch`` jobs submitted at once; wall time from the first POST to the last terminal state;
   after one warm-up job per Dask worker process (its first task imports CasADi);
-* overhead: ``--serial`` jobs one at a time, per job ``finished_at - created_at - solve_seconds`` (the
+* overhead: ``--serial`` jobs one at a time (Dask: in process isolation, the default, then in thread
+  isolation on the same worker), per job ``finished_at - created_at - solve_seconds`` (the
   job's own timestamps; ``solve_seconds`` is ``solve()`` including the NLP build), split into *wait*
   (POST to claim) and *rest* (claim to terminal write, outside ``solve()``).
 
@@ -154,6 +155,12 @@ def dask_phase(procs: Procs, db_url: str, args, n_workers: int) -> dict:
         out = {"batch": batch(api, args, args.batch)}
         if n_workers == 1:
             out["serial"] = serial(api, args, args.serial)
+            procs.kill(svc, signal.SIGTERM)
+            # the same worker, the attempt in its own thread (RUNPREDICT_DASK_ISOLATION=thread): no process start
+            svc, api = serve(procs, "serve-dask-thread", db_url, "--executor", "dask", "--scheduler", addr,
+                             "--dask-isolation", "thread")
+            batch(api, args, 1)  # warm-up: the worker process imports the solver
+            out["serial_thread"] = serial(api, args, args.serial)
         return out
     finally:
         procs.kill(svc, signal.SIGTERM)
@@ -184,8 +191,8 @@ def render(res: dict, args) -> str:
              f"(1/5/15 min) at the start, {res['load1'][0]:.2f} at the end"
              + (" — **the machine was not idle** (other work shared the 2 cores; every number here is a lower "
                 "bound of throughput and an upper bound of overhead)." if res["load0"][0] > 1.0 else "."),
-             f"Workers at nice {args.nice} (`runpredict worker --nice {args.nice}`; the local pool's solver "
-             f"processes at the same `RUNPREDICT_WORKER_NICE`).", "",
+             f"Workers at nice {args.nice} (`runpredict worker --nice {args.nice}`, whose solver processes run at "
+             f"its niceness; the local pool's solver processes at the same `RUNPREDICT_WORKER_NICE`).", "",
              f"Jobs: the service tests' tiny real solve (paper-normal, 5/5 control points, 8 support nodes, L-BFGS, "
              f"{args.max_iter} iterations, `reuse_result: false`), all alike.", "",
              "| Dask workers (`--nthreads 1`) | jobs | wall (s) | jobs / min | median solve_seconds | ratio | "
@@ -201,14 +208,19 @@ def render(res: dict, args) -> str:
              "",
              f"Per-job overhead, {args.serial} jobs one at a time (*wait*: POST to claim; *rest*: claim to the "
              "terminal write outside `solve()`: for the local pool a new process and its imports, for Dask the "
-             "submission, the scheduler, result transfer; both: the result's terminal write):", "",
+             "submission, the scheduler, result transfer and, in process isolation, the same new process and its "
+             "imports; all: the result's terminal write):", "",
              "| path | median wait (s) | median rest (s) | median overhead (s) | median solve_seconds |",
              "|---|---|---|---|---|"]
-    for name, rows in (("local pool (1 worker process)", sl), ("Dask (1 warm worker)", sd)):
+    st = res["dask1"]["serial_thread"]
+    for name, rows in (("local pool (1 worker process)", sl),
+                       ("Dask, process isolation (the default: a solver process per job, 1 warm worker)", sd),
+                       ("Dask, thread isolation (`--dask-isolation thread`, 1 warm worker)", st)):
         lines.append(f"| {name} | {med(rows, 'wait_s'):.3f} | {med(rows, 'rest_s'):.3f} | "
                      f"{med(rows, 'overhead_s'):.3f} | {med(rows, 'solve_s'):.2f} |")
-    lines += ["", f"Dask path minus local pool: {med(sd, 'overhead_s') - med(sl, 'overhead_s'):+.3f} s per job "
-              "(median overhead).", END]
+    lines += ["", f"Dask path (process isolation) minus local pool: {med(sd, 'overhead_s') - med(sl, 'overhead_s'):+.3f} s "
+              f"per job (median overhead); thread isolation minus local pool: "
+              f"{med(st, 'overhead_s') - med(sl, 'overhead_s'):+.3f} s.", END]
     return "\n".join(lines)
 
 
