@@ -1,7 +1,9 @@
 """One browser tab: its own scene, controls and plots (viser's per-client ``client.scene`` and
 ``client.gui``), and its play state.  The server's ticker calls :meth:`Session.tick` ~30 times a second.
 
-Controls (main panel): play/pause, one frame back/forward (one sample of the result), loop, time
+Controls (main panel): Play and Pause (two buttons, the one that does nothing now disabled: a click
+means what its button says, also when the playback stopped by itself at the end after the page last
+showed it playing), one frame back/forward (one sample of the result; it pauses), loop, time
 scrubber in seconds and one in % of stride (linked both ways; the % one stays in the current
 stride), the stride number and % of stride beside them, speed 0.1x-2x, number of strides,
 camera follow, the current phase (support right/left, flight), a job selector, and the job to compare
@@ -17,6 +19,7 @@ import html
 import logging
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from typing import Optional
 
 import numpy as np
@@ -75,6 +78,11 @@ def inputs_markdown(job: JobView, result: Optional[dict]) -> str:
     return "  \n".join(lines)
 
 
+def _log_failure(fut) -> None:
+    if not fut.cancelled() and fut.exception() is not None:
+        log.error("playback click", exc_info=fut.exception())
+
+
 class Session:
     def __init__(self, client, source: JobSource, selection: Selection, api_base: str):
         self.client, self.source, self.sel, self.api_base = client, source, selection, api_base
@@ -95,6 +103,9 @@ class Session:
         self.dofs: list[str] = []            # the joints of the angle and torque plots
         self.joint_boxes: dict = {}          # DOF name -> its checkbox (for the loaded model)
         self.joint_folder = None
+        # play, pause and frame steps run here, one at a time, in the order the clicks arrived (viser runs
+        # plain callbacks in a pool of 32 threads: two quick clicks could apply in either order)
+        self._clicks = ThreadPoolExecutor(max_workers=1, thread_name_prefix="playback-clicks")
         self._build_gui()
         if selection.error and not selection.job:
             self.banner.content = banner_html(None, selection.error)
@@ -111,7 +122,8 @@ class Session:
         self.banner = gui.add_html(banner_html(None))
         self.title = gui.add_markdown("")
         with gui.add_folder("Playback"):
-            self.play = gui.add_button("Play", icon=None)
+            self.play = gui.add_button("Play")
+            self.pause = gui.add_button("Pause", disabled=True)
             self.frames = gui.add_button_group("Step one frame", ("◀ frame", "frame ▶"))
             self.time = gui.add_slider("Time (s)", min=0.0, max=1.0, step=0.001, initial_value=0.0)
             self.pct = gui.add_slider("Stride (%)", min=0.0, max=100.0, step=0.1, initial_value=0.0)
@@ -137,8 +149,22 @@ class Session:
         self.panel.dock_right()
         self.panel.set_width(460)
 
-        self.play.on_click(lambda e: self._set_playing(not self.playing))
-        self.frames.on_click(lambda e: self._step(-1 if e.target.value.startswith("◀") else 1))
+        # The callbacks are coroutines: viser awaits them on its event loop right after it stored the
+        # click, so the step group's value read here is this click's button (a plain callback runs later
+        # in a thread, and reads whatever the group's last click set).  Play and Pause each do only what
+        # they say (a Pause that arrives after the playback stopped at the end leaves it stopped).
+        async def play(e):
+            self._in_order(self._set_playing, True)
+
+        async def pause(e):
+            self._in_order(self._set_playing, False)
+
+        async def step(e):
+            self._in_order(self._step, -1 if e.target.value.startswith("◀") else 1)
+
+        self.play.on_click(play)
+        self.pause.on_click(pause)
+        self.frames.on_click(step)
         self.time.on_update(self._user_time)
         self.pct.on_update(self._user_percent)
         self.n_strides.on_update(lambda e: e.client is not None and self._set_strides(int(self.n_strides.value)))
@@ -295,14 +321,27 @@ class Session:
         self.set_compare(self.choices.get(self.cmp_dd.value))
 
     # ------------------------------------------------------------------ play state
+    def _in_order(self, fn, *args) -> None:
+        """Run ``fn(*args)`` after the clicks before it (on the session's one click thread)."""
+        if self.closed:
+            return
+        try:
+            fut = self._clicks.submit(fn, *args)
+        except RuntimeError:  # closed meanwhile
+            return
+        fut.add_done_callback(_log_failure)
+
     def _set_playing(self, on: bool) -> None:
+        """Play or pause (idempotent: playing already, Play changes nothing; paused already, Pause);
+        Play at the end starts over."""
         with self.lock:
-            if self.motion is None:
+            if self.motion is None or on == self.playing:
                 return
             if on and self.t >= self.motion.duration - 1e-9:
                 self.t = 0.0
             self.playing = on
-            self.play.label = "Pause" if on else "Play"
+            self.play.disabled = on
+            self.pause.disabled = not on
             self.last_tick = time.monotonic()
 
     def _step(self, n: int) -> None:
@@ -427,3 +466,4 @@ class Session:
     def close(self) -> None:
         with self.lock:
             self.closed = True
+        self._clicks.shutdown(wait=False, cancel_futures=True)
