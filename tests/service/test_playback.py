@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 import signal
+import threading
 
 from svc_fixtures import Service, _free_port, tiny, worker_pid
 
@@ -270,37 +271,47 @@ def pick(page, label: str, option: str) -> None:
     page.get_by_role("option", name=option, exact=True).click()
 
 
-def play_pause(page):
-    return page.get_by_role("button", name=re.compile("^(Play|Pause)$"))
+PLAY_BUTTONS_JS = """() => Object.fromEntries([...document.querySelectorAll('button')]
+    .filter(b => ['Play', 'Pause'].includes(b.innerText.trim())).map(b => [b.innerText.trim(), !b.disabled]))"""
 
 
-def wait_label(page, want: str, timeout_s: float = 10.0) -> bool:
+def shown_state(page) -> str:
+    """What the Play and Pause buttons show, read at one instant: "playing" (Pause enabled, Play not),
+    "paused" (Play enabled, Pause not), or something else ("?")."""
+    b = page.evaluate(PLAY_BUTTONS_JS)
+    if b.get("Pause") and not b.get("Play"):
+        return "playing"
+    if b.get("Play") and not b.get("Pause"):
+        return "paused"
+    return f"? {b}"
+
+
+def wait_shown(page, want: str, timeout_s: float = 10.0) -> bool:
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout_s:
-        if play_pause(page).inner_text() == want:
+        if shown_state(page) == want:
             return True
         page.wait_for_timeout(100)
     return False
 
 
+def button(page, name: str):
+    return page.get_by_role("button", name=name, exact=True)
+
+
 def play(page) -> None:
-    """Click "Play" and wait until the page shows it playing (on a loaded machine the label follows a
-    click by a second or more: a second click before that toggles it back)."""
-    play_pause(page).click()
-    assert wait_label(page, "Pause"), "the playback did not start"
+    """Click "Play" and wait until the page shows it playing (on a loaded machine it follows a click by a
+    second or more)."""
+    button(page, "Play").click()
+    assert wait_shown(page, "playing"), f"the playback did not start: {shown_state(page)}"
 
 
 def pause(page) -> None:
-    """Click "Pause" and wait until it shows "Play", and stays so.  A click that lands just after the
-    playback stopped by itself at the end (before the page showed it) restarts it: then once more."""
-    for _ in range(5):
-        if play_pause(page).inner_text() == "Pause":
-            play_pause(page).click()
-        if wait_label(page, "Play"):
-            page.wait_for_timeout(1000)
-            if play_pause(page).inner_text() == "Play":
-                return
-    raise AssertionError("the playback does not pause")
+    """Click "Pause" (if it is still enabled: the playback may have stopped by itself at the end; a Pause
+    click that reaches the server after that changes nothing) and wait until the page shows it paused."""
+    if shown_state(page) == "playing":
+        button(page, "Pause").click(force=True)   # no wait for "enabled": a disabled button ignores it
+    assert wait_shown(page, "paused"), f"the playback does not pause: {shown_state(page)}"
 
 
 def set_time(page, t: float) -> None:
@@ -357,12 +368,129 @@ def scene_nodes(page, *expand) -> set:
     return names
 
 
-def open_playback(browser, svc, tag: str, job: str, **params):
+def open_playback(browser, svc, tag: str, job: str, proxy: "HoldingProxy" = None, **params):
+    """A new tab on the job's playback page (its websocket through ``proxy``, if given)."""
     page = browser.page(tag)
     url = svc.client.get(f"/v1/jobs/{job}/playback", params=params, follow_redirects=False).headers["location"]
+    if proxy is not None:
+        url = re.sub(r"websocket=ws://[^/]+", f"websocket=ws://127.0.0.1:{proxy.port}", url)
     page.goto(url)
     page.get_by_text("Connected").wait_for(timeout=60_000)
     return page
+
+
+def viser_messages(frame: bytes) -> list:
+    """The messages in one websocket frame from viser 1.1.1's server (``viser.infra._infra``'s wire format:
+    two little-endian uint64 sizes, zstd-compressed msgpack ``{"messages": [...]}``, binary buffers)."""
+    import msgspec
+    import zstandard
+    n, c = int.from_bytes(frame[:8], "little"), int.from_bytes(frame[8:16], "little")
+    return msgspec.msgpack.decode(zstandard.ZstdDecompressor().decompress(frame[16:16 + c], max_output_size=n))[
+        "messages"]
+
+
+class HoldingProxy:
+    """A websocket proxy between one page and the playback server (same path and subprotocol), in its own
+    thread: it forwards the page's messages at once, and the server's until :attr:`hold` (a predicate on
+    the decoded messages of a frame) says to hold them from the frame after that one; :meth:`release`
+    sends the held ones on, in order.  Meanwhile the page shows what it showed (as a page on a slow link
+    or a busy machine would), while the server goes on.  Every server message is kept in
+    :attr:`received` (arrival time, decoded message), held or not, and every page message in :attr:`sent`."""
+
+    def __init__(self, upstream_port: int):
+        import asyncio
+        self.upstream_port = upstream_port
+        self.hold = None                 # predicate(messages) -> bool: hold every frame after this one
+        self.holding = False
+        self.held: list[bytes] = []
+        self.received: list[tuple[float, dict]] = []
+        self.sent: list[tuple[float, dict]] = []
+        self.lock = threading.Lock()
+        self.loop = asyncio.new_event_loop()
+        self.thread = threading.Thread(target=self.loop.run_forever, name="ws-proxy", daemon=True)
+        self.thread.start()
+        self._page_ws = None
+        self.server = self._call(self._serve())
+        self.port = self.server.sockets[0].getsockname()[1]
+
+    def _call(self, coro, timeout: float = 30):
+        import asyncio
+        return asyncio.run_coroutine_threadsafe(coro, self.loop).result(timeout)
+
+    async def _serve(self):
+        from websockets.asyncio.server import serve
+        return await serve(self._handle, "127.0.0.1", 0, max_size=None, compression=None, subprotocols=None,
+                           select_subprotocol=lambda _, offered: offered[0] if offered else None)
+
+    async def _handle(self, page_ws):
+        import asyncio
+        from websockets.asyncio.client import connect
+        self._page_ws = page_ws
+        async with connect(f"ws://127.0.0.1:{self.upstream_port}{page_ws.request.path}", max_size=None,
+                           compression=None, subprotocols=[page_ws.subprotocol] if page_ws.subprotocol else None,
+                           open_timeout=30) as server_ws:
+            async def up():
+                import msgspec
+                async for m in page_ws:
+                    with self.lock:
+                        self.sent.append((time.monotonic(), msgspec.msgpack.decode(m)))
+                    await server_ws.send(m)
+
+            async def down():
+                async for m in server_ws:
+                    msgs = viser_messages(m)
+                    with self.lock:
+                        self.received.extend((time.monotonic(), x) for x in msgs)
+                        holding = self.holding
+                        if holding:
+                            self.held.append(m)
+                        elif self.hold is not None and self.hold(msgs):
+                            self.holding = True
+                    if not holding:
+                        await page_ws.send(m)
+
+            tasks = [asyncio.create_task(up()), asyncio.create_task(down())]
+            try:
+                await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+            finally:
+                for t in tasks:
+                    t.cancel()
+
+    def release(self) -> int:
+        """Send the held frames on, in order, and stop holding; how many there were."""
+        async def flush():
+            n = 0
+            while True:
+                with self.lock:
+                    if not self.held:
+                        self.holding, self.hold = False, None
+                        return n
+                    m = self.held.pop(0)
+                await self._page_ws.send(m)
+                n += 1
+        return self._call(flush())
+
+    def gui_uuid(self, message_type: str, label: str) -> str:
+        """The uuid of the GUI element of this type and label the server has sent."""
+        with self.lock:
+            return next(m["uuid"] for _, m in self.received
+                        if m["type"] == message_type and m.get("props", {}).get("label") == label)
+
+    def updates(self, uuid: str, prop: str, since: float = 0.0) -> list:
+        """The values the server has sent for ``prop`` of the GUI element ``uuid`` since then, in order."""
+        with self.lock:
+            return [m["updates"][prop] for t, m in self.received if t >= since and m["type"] == "GuiUpdateMessage"
+                    and m["uuid"] == uuid and prop in m["updates"]]
+
+    def close(self) -> None:
+        async def stop():
+            self.server.close()
+            await self.server.wait_closed()
+        try:
+            self._call(stop(), timeout=10)
+        finally:
+            self.loop.call_soon_threadsafe(self.loop.stop)
+            self.thread.join(timeout=10)
 
 
 def test_live_playback_of_an_unconverged_job_plays(svc, browser, no_console_errors):
@@ -467,7 +595,7 @@ def test_second_tab_gets_its_own_scene_and_compare_opens_figure_14(svc, browser,
     one = open_playback(browser, svc, "tab1", n)
     two = open_playback(browser, svc, "tab2", n, compare=b, plots="spine")
     two.locator(".rp-banner").filter(has_text="NOT CONVERGED").wait_for(timeout=30_000)
-    one.get_by_role("button", name="Play").click()
+    button(one, "Play").click()
     two.wait_for_timeout(2000)
     assert time_value(one) > 0.0 and time_value(two) == 0.0  # playing in one tab does not move the other
     assert "/world/ghost/segments" in scene_nodes(two, "/world", "/world/ghost")
@@ -688,8 +816,8 @@ def clock_rate(page, seconds: float, duration: float) -> float:
 
 
 def test_playback_speed_scales_the_clock(svc, browser, no_console_errors):
-    """At 2x the playback clock runs about four times as fast as at 0.5x (ten strides, looping: no stop at
-    the end, where a Pause click that lands just after it restarts the playback)."""
+    """At 2x the playback clock runs about four times as fast as at 0.5x, and at 0.5x about five times as
+    fast as at 0.1x, the slowest (ten strides, looping: no stop at the end within a reading)."""
     from web.playback.motion import Motion
     job = svc.jobs["backpack"]
     duration = Motion(svc.client.get(f"/v1/jobs/{job['id']}/result").json(), n_strides=10).duration
@@ -702,14 +830,14 @@ def test_playback_speed_scales_the_clock(svc, browser, no_console_errors):
         page.wait_for_timeout(250)
     assert field(page, "Stride").startswith("stride 1/10") and checkbox(page, "Loop").is_checked()
     rates = {}
-    for speed in (2.0, 0.5):
+    for speed in (2.0, 0.5, 0.1):
         set_field(page, "Speed (x)", speed)
         page.wait_for_timeout(500)
         set_time(page, 0.0)
         play(page)
         rates[speed] = clock_rate(page, 3.0, round(duration, 3))
         pause(page)
-    assert rates[0.5] > 0 and 2.0 < rates[2.0] / rates[0.5] < 8.0, rates
+    assert rates[0.1] > 0 and 2.0 < rates[2.0] / rates[0.5] < 8.0 and 2.5 < rates[0.5] / rates[0.1] < 10.0, rates
     page.close()
 
 
@@ -731,7 +859,7 @@ def test_loop_wraps_around_and_without_loop_it_stops_at_the_end(svc, browser, no
             break
         page.wait_for_timeout(250)
     assert seen[-1] < end - 0.4, f"with loop on the time never wrapped past {end}: {seen}"
-    assert play_pause(page).inner_text() == "Pause"
+    assert shown_state(page) == "playing"
     pause(page)
     # loop off: it runs to the end and stops there (1.2 s of playing)
     checkbox(page, "Loop").uncheck()
@@ -741,17 +869,163 @@ def test_loop_wraps_around_and_without_loop_it_stops_at_the_end(svc, browser, no
     seen = []
     for _ in range(80):
         seen.append(time_value(page))
-        if play_pause(page).inner_text() == "Play":
+        if shown_state(page) == "paused":
             break
         page.wait_for_timeout(250)
-    assert wait_label(page, "Play", 1.0), f"without loop it did not stop: {seen}"
+    assert wait_shown(page, "paused", 1.0), f"without loop it did not stop: {seen}"
     assert min(seen) >= start - 1e-3, seen       # never wrapped
     page.wait_for_timeout(1000)
-    assert time_value(page) == pytest.approx(end, abs=1e-3) and play_pause(page).inner_text() == "Play"
-    # Play at the end starts over (the page is closed playing: a Pause click could land after its end)
+    assert time_value(page) == pytest.approx(end, abs=1e-3) and shown_state(page) == "paused"
+    # Play at the end starts over
     play(page)
+    for _ in range(40):
+        if time_value(page) < end - 0.3:
+            break
+        page.wait_for_timeout(250)
     assert time_value(page) < end - 0.3
+    pause(page)
     page.close()
+
+
+def wait_time(page, pred, what: str, timeout_s: float = 20.0) -> float:
+    """The time box's value once ``pred`` holds for it."""
+    t0 = time.monotonic()
+    while True:
+        t = time_value(page)
+        if pred(t):
+            return t
+        assert time.monotonic() - t0 < timeout_s, f"the time box never showed {what}: {t}"
+        page.wait_for_timeout(100)
+
+
+def settled_time(page, quiet_s: float = 1.5, timeout_s: float = 20.0) -> float:
+    """The time box's value once it has not changed for ``quiet_s`` (the page shows a server update up
+    to a second or so late on a loaded machine)."""
+    t0 = time.monotonic()
+    last, since = time_value(page), time.monotonic()
+    while time.monotonic() - since < quiet_s:
+        assert time.monotonic() - t0 < timeout_s, f"the time box does not settle: {last}"
+        page.wait_for_timeout(200)
+        t = time_value(page)
+        if t != last:
+            last, since = t, time.monotonic()
+    return last
+
+
+# viser's page sends GUI changes through one sender throttled to one message per 50 ms (a third change
+# within the window replaces the second): changes whose effect the page does not show are spaced further
+GUI_GAP_MS = 200
+
+
+def test_a_pause_click_after_the_playback_stopped_at_the_end_keeps_it_stopped(svc, browser, no_console_errors):
+    """Issue 4's race, made deterministic by a websocket proxy: without loop, at 2x, the page shows the
+    playback playing and then nothing more (the server's frames are held) while the server plays on to
+    the end and stops there; the user clicks "Pause", as the page shows.  The click must leave the playback
+    stopped at the end (one Play/Pause button toggling the server's state started it again from 0).
+    Then Play starts it over, as a click on "Play" should."""
+    from web.playback.motion import Motion
+    job = svc.jobs["backpack"]
+    end = round(Motion(svc.client.get(f"/v1/jobs/{job['id']}/result").json(), n_strides=3).duration, 3)
+    proxy = HoldingProxy(int(svc.env["playback_port"]))
+    try:
+        page = open_playback(browser, svc, "race", job["id"], proxy=proxy)
+        page.locator(".rp-banner").filter(has_text="NOT CONVERGED").wait_for(timeout=30_000)
+        time_box = proxy.gui_uuid("GuiSliderMessage", "Time (s)")
+        checkbox(page, "Loop").uncheck()
+        page.wait_for_timeout(GUI_GAP_MS)
+        set_field(page, "Speed (x)", 2.0)
+        page.wait_for_timeout(GUI_GAP_MS)
+        start = round(end - 1.0, 3)           # half a second of playing at 2x
+        set_time(page, start)
+        assert shown_state(page) == "paused"
+        # hold every server frame after the first one that moves the clock on from the start (the play
+        # state comes in it or before it)
+        proxy.hold = lambda msgs: any(m["type"] == "GuiUpdateMessage" and m["uuid"] == time_box
+                                      and m["updates"].get("value", start) != start for m in msgs)
+        button(page, "Play").click()
+        assert wait_shown(page, "playing", 30), f"the page does not show it playing: {shown_state(page)}"
+        t0 = time.monotonic()
+        while not any(v == pytest.approx(end, abs=1e-3) for v in proxy.updates(time_box, "value")):
+            assert time.monotonic() - t0 < 30, f"the server never reached the end {end}: " \
+                                               f"{proxy.updates(time_box, 'value')[-5:]}"
+            page.wait_for_timeout(100)
+        assert proxy.holding and proxy.held, "the server's frames since it started playing were not held"
+        # what the user sees: playing, before the end; the server has stopped at the end
+        seen = time_value(page)
+        assert shown_state(page) == "playing" and start <= seen < end - 0.1, (shown_state(page), seen)
+        clicked = time.monotonic()
+        button(page, "Pause").click()
+        page.wait_for_timeout(GUI_GAP_MS)     # the click is on its way (throttled sender) before the page
+        assert proxy.release() > 0             # is told what the server did meanwhile
+        assert wait_shown(page, "paused", 30), f"the page does not show it paused: {shown_state(page)}"
+        # and it stays stopped at the end: the server sent no other time since the click
+        while time.monotonic() - clicked < 3.0:
+            assert shown_state(page) == "paused" and time_value(page) == pytest.approx(end, abs=1e-3), \
+                (shown_state(page), time_value(page))
+            page.wait_for_timeout(250)
+        after = proxy.updates(time_box, "value", since=clicked)
+        assert all(v == pytest.approx(end, abs=1e-3) for v in after), \
+            f"the Pause click started the playback again: the time went {after[:8]}"
+        # a click on Play (paused at the end) starts it over
+        play(page)
+        wait_time(page, lambda t: t < end - 0.3, "a time from the start again")
+        pause(page)
+        page.close()
+    finally:
+        proxy.close()
+
+
+def test_frame_steps_while_playing_and_paused(svc, browser, no_console_errors):
+    """A frame step while playing pauses on a sample next to where the server's clock was (read through a
+    websocket proxy: the page's click lands seconds after a reading on a loaded machine); paused, each
+    click moves exactly one sample either way, also clicked again and again."""
+    from web.playback.motion import Motion
+    job = svc.jobs["backpack"]
+    m = Motion(svc.client.get(f"/v1/jobs/{job['id']}/result").json(), n_strides=3)
+    dt = float(m.t[1] - m.t[0])
+    speed = 0.2
+    proxy = HoldingProxy(int(svc.env["playback_port"]))
+    try:
+        page = open_playback(browser, svc, "steps", job["id"], proxy=proxy)
+        page.locator(".rp-banner").filter(has_text="NOT CONVERGED").wait_for(timeout=30_000)
+        time_box = proxy.gui_uuid("GuiSliderMessage", "Time (s)")
+        pause_button = proxy.gui_uuid("GuiButtonMessage", "Pause")
+        set_field(page, "Speed (x)", speed)
+        page.wait_for_timeout(GUI_GAP_MS)
+        set_time(page, round(0.3 * m.T + 0.4 * dt, 3))     # between two samples
+        for n, name in ((1, "frame ▶"), (-1, "◀ frame")):
+            since = time.monotonic()
+            play(page)
+            button(page, name).click()
+            assert wait_shown(page, "paused", 30), f"a step while playing did not pause: {shown_state(page)}"
+            stopped = settled_time(page)
+            # the server's clock at the step: at least the last time it sent before it paused (v), at most
+            # that plus what it ran since (speed x the wall time until the pause arrived, or 1 s if longer)
+            with proxy.lock:
+                got = [(t, x) for t, x in proxy.received if t >= since and x["type"] == "GuiUpdateMessage"]
+            i = next(k for k, (_, x) in enumerate(got)
+                     if x["uuid"] == pause_button and x["updates"].get("disabled") is True)
+            t_v, v = next((t, x["updates"]["value"]) for t, x in reversed(got[:i])
+                          if x["uuid"] == time_box and "value" in x["updates"])
+            ran = speed * max(got[i][0] - t_v, 1.0)
+            assert stopped == pytest.approx(round(stopped / dt) * dt, abs=6e-4), (name, stopped, dt)  # a sample
+            lo, hi = v - dt / 2 + n * dt, v + ran + dt / 2 + n * dt
+            assert lo - 1e-3 <= stopped <= hi + 1e-3, (name, v, ran, stopped, dt)
+            assert shown_state(page) == "paused"
+        # paused: one sample each click, either way
+        set_time(page, round(2 * m.T / 3, 3))
+        k0 = round(settled_time(page) / dt)
+        for clicks, k in ((("frame ▶",), k0 + 1), (("frame ▶", "frame ▶", "frame ▶"), k0 + 4),
+                          (("◀ frame", "◀ frame"), k0 + 2), (("◀ frame",), k0 + 1)):
+            for name in clicks:
+                button(page, name).click()
+                page.wait_for_timeout(GUI_GAP_MS)
+            t = settled_time(page)
+            assert t == pytest.approx(k * dt, abs=6e-4), (clicks, t, k * dt, dt)
+            assert shown_state(page) == "paused"
+        page.close()
+    finally:
+        proxy.close()
 
 
 def trunk_x(page, name: str) -> float:
