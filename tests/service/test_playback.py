@@ -978,11 +978,15 @@ def test_a_pause_click_after_the_playback_stopped_at_the_end_keeps_it_stopped(sv
         names = {time_box: "time", proxy.gui_uuid("GuiButtonMessage", "Play"): "Play",
                  proxy.gui_uuid("GuiButtonMessage", "Pause"): "Pause"}
         again = time.monotonic()
-        play(page)
-        try:
-            wait_time(page, lambda t: t < end - 0.3, "a time from the start again")
-        except AssertionError as e:
-            raise AssertionError(f"{e}\n{shown_state(page)}\n{proxy.trace(again - 5, names)}") from None
+        button(page, "Play").click()
+        # read what the server sent, not the page: at 2x the replay of the 3 strides takes ~1.2 s, and a
+        # page rendering in software under load can show its first and last times only (it once showed
+        # the end for 20 s)
+        deadline = again + 30
+        while not any(v < end - 0.3 for v in proxy.updates(time_box, "value", since=again)):
+            assert time.monotonic() < deadline, \
+                f"Play at the end did not start over\n{shown_state(page)}\n{proxy.trace(again - 5, names)}"
+            page.wait_for_timeout(100)
         pause(page)
         page.close()
     finally:
