@@ -337,14 +337,20 @@ def legend_colours(page) -> dict:
             r.querySelector('.u-label').innerText, r.querySelector('.u-marker').style.borderColor])]))""")
 
 
-def wait_legends(page, pred, what: str, timeout_s: float = 20.0) -> dict:
+def poll(page, read, pred, fail: str, timeout_s: float, every_ms: int):
+    """``read()`` again every ``every_ms`` until ``pred`` holds for its value, which is returned; after
+    ``timeout_s`` fail with ``fail`` and the last value."""
     t0 = time.monotonic()
     while True:
-        seen = legends(page)
+        seen = read()
         if pred(seen):
             return seen
-        assert time.monotonic() - t0 < timeout_s, f"plots never showed {what}: {seen}"
-        page.wait_for_timeout(300)
+        assert time.monotonic() - t0 < timeout_s, f"{fail}: {seen}"
+        page.wait_for_timeout(every_ms)
+
+
+def wait_legends(page, pred, what: str, timeout_s: float = 20.0) -> dict:
+    return poll(page, lambda: legends(page), pred, f"plots never showed {what}", timeout_s, 300)
 
 
 ANGLES, TORQUES, GRF = "Joint angles (deg)", "Joint torques (N m)", "Ground reaction force (body weights)"
@@ -897,13 +903,7 @@ def test_loop_wraps_around_and_without_loop_it_stops_at_the_end(svc, browser, no
 
 def wait_time(page, pred, what: str, timeout_s: float = 20.0) -> float:
     """The time box's value once ``pred`` holds for it."""
-    t0 = time.monotonic()
-    while True:
-        t = time_value(page)
-        if pred(t):
-            return t
-        assert time.monotonic() - t0 < timeout_s, f"the time box never showed {what}: {t}"
-        page.wait_for_timeout(100)
+    return poll(page, lambda: time_value(page), pred, f"the time box never showed {what}", timeout_s, 100)
 
 
 def settled_time(page, quiet_s: float = 1.5, timeout_s: float = 20.0) -> float:
