@@ -45,6 +45,10 @@ Faults:
   (:meth:`Store.reattempt`: ``attempts`` + 1, a ``running`` state event naming the rerun, ``failed`` /
   ``worker_lost`` after ``max_attempts``).  Messages of any other run are ignored, and the settlement is
   fenced by the token: one terminal write, one result, whatever Dask does;
+* Dask gave up on the task (``KilledWorker``: ``distributed.scheduler.allowed-failures`` runs lost
+  with their workers): a lost attempt (:meth:`Store.lost`): back to the queue, claimed again under a new
+  token and key, or ``failed`` / ``worker_lost`` once ``max_attempts`` is reached (tested with
+  ``max_attempts`` above Dask's limit; with both at 3 the store's count ends the job first);
 * the scheduler restarted (it forgets every task): the client reconnects (or is made anew) and its
   futures come back cancelled; every claim this replica still holds is resubmitted under the same key;
 * the replica dies: its client's tasks are released (they kill their solver process, or in thread

@@ -425,3 +425,41 @@ def test_thread_isolation_solves_in_the_dask_worker_process(cluster, pg_url, ser
     assert end["status"] == "failed" and end["error"]["reason"] == "solver" and end["result_available"], end
     assert solver_pid(end) is None and end["progress"]["iteration"] == 4, end
     assert dask_worker_pid(end) in cluster_worker_pids(cluster)
+
+
+def test_dask_gives_up_on_a_task_whose_worker_dies_at_every_run_and_the_job_is_claimed_again(
+        cluster, pg_url, service_factory):
+    """Dask's own limit: once ``distributed.scheduler.allowed-failures`` runs of a task were lost with
+    their worker, the scheduler fails it with ``KilledWorker``.  The replica takes that as a lost attempt
+    (``Store.lost``): with ``max_attempts`` still not reached the job goes back to the queue, is claimed
+    again (a new token, a new task key) and solves; one result, one terminal state.  Dask's reruns count
+    as attempts as before, so the job ends with allowed-failures + 2 attempts."""
+    import dask
+    allowed = int(dask.config.get("distributed.scheduler.allowed-failures"))
+    s = service_factory(pg_url, executor="dask", scheduler=cluster.address, lease_s=5,
+                        max_attempts=allowed + 3).start()
+    job = s.submit(converging(490))
+    killed: list[int] = []
+    deadline = time.monotonic() + 300
+    while len(killed) < allowed + 1:   # each run of the first task, caught mid-solve
+        assert time.monotonic() < deadline, f"caught {len(killed)} runs mid-solve: {s.job(job['id'])}"
+        pid = solving_pid(s.job(job["id"]))
+        if pid is not None and pid not in killed:
+            os.kill(pid, signal.SIGKILL)   # the Dask worker process; its nanny starts a new one
+            killed.append(pid)
+        time.sleep(0.05)
+    end = s.wait_terminal(job["id"], timeout=240)
+    assert end["status"] == "succeeded" and end["solver_status"] == "Solve_Succeeded", end
+    assert end["attempts"] == allowed + 2, end
+    assert all(f":{pid} " not in end["worker"] for pid in killed)
+    facts = db_facts(pg_url, job["id"])
+    assert facts["results"] == 1 and facts["terminal_events"] == 1, facts
+    statuses = [st["status"] for st in facts["states"]]
+    # queued, running, Dask's `allowed` reruns, then given up: back to the queue, claimed again, solved
+    assert statuses == ["queued"] + ["running"] * (allowed + 1) + ["queued", "running", "succeeded"], facts
+    requeued = facts["states"][allowed + 2]
+    assert "KilledWorker" in requeued["requeued"], requeued
+    from distributed import Client
+    with Client(cluster.address, timeout=30) as c:
+        c.wait_for_workers(2, timeout=60)   # the nannies restarted every killed worker process
+    wait_cluster_idle(cluster, timeout=30)
