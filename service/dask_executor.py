@@ -17,7 +17,7 @@ and, by default, the same solver process per attempt):
   JSON lines on a pipe, killed with the Dask worker process by ``PR_SET_PDEATHSIG``).  The task forwards
   the child's ``start``, ``progress`` and early settlements (a cancel, a limit) as small messages with
   ``Worker.log_event`` on this replica's topic, and returns its terminal report (with the result JSON) as
-  the task's value.  It polls two ``distributed.Event``\ s named after the token every ``TASK_POLL_S``,
+  the task's value.  It polls two ``distributed.Event`` objects named after the token every ``TASK_POLL_S``,
   ``runpredict-cancel-{token}`` (a cancel: relayed to the child on its stdin, Ipopt stops at its next
   iteration, ``cancelled``; the child's own watchdog settles it after ``cancel_grace_s`` and exits; the task
   SIGKILLs a child still running ``cancel_grace_s + 0.5 s`` after it saw the cancel) and
