@@ -406,6 +406,15 @@ def _stride(tr, traj) -> dict:
     return out
 
 
+def _cop_outside_band(g, fy_bw) -> float:
+    """Largest distance (m) of the CoP outside its fore-aft band and lateral limits, from the contact
+    rules' rows 5-8 ((bound * Fy - offset * Fy) >= 0, body weights x m; see Transcription._contact_rules)
+    and the vertical force (body weights, >= F_MIN_BW where these rows are evaluated)."""
+    if g.shape[1] == 0:
+        return 0.0
+    return float(max(0.0, np.max(-np.min(g[5:9], axis=0) / np.maximum(fy_bw, 1e-9))))
+
+
 def _checks(tr, X, traj) -> dict:
     """Physics audit on a grid 10x finer than the nodes: impulse, flight dynamics, CoP band, slip."""
     gr = tr.grid
@@ -420,6 +429,12 @@ def _checks(tr, X, traj) -> dict:
     first = 1 if tr.problem.options.soft_landing else 0
     inside = (t_sup >= gr.t_sup[first] - 1e-12) & (t_sup <= gr.t_sup[-2] + 1e-12)
     gc = np.array(sup["g_contact"])[:, inside]
+    cop_out_fine = _cop_outside_band(gc, F[1, inside] / W)
+    # the same at the reported samples (the result's cop_m): they fall between the support nodes
+    ts_out = gr.t[gr.sample_in_support]
+    ts_out = ts_out[(ts_out >= gr.t_sup[first] - 1e-12) & (ts_out <= gr.t_sup[-2] + 1e-12)]
+    sup_out, _, _ = tr.evaluate(X, ts_out, t_fl)
+    cop_out_samples = _cop_outside_band(np.array(sup_out["g_contact"]), np.array(sup_out["grf"])[1] / W)
     rot = np.array(fl["rot_residual"])
     hs = np.array(sup["heights"])
     hf = np.array(fl["heights"])[:, 1:]
@@ -432,6 +447,10 @@ def _checks(tr, X, traj) -> dict:
         "min_vertical_grf_bw_in_support": float(F[1, :-1].min() / W),
         "max_flight_rotational_residual_bw_m_fine_grid": float(np.abs(rot).max()),
         "min_contact_margin_fine_grid": float(gc.min()),
+        # how far (m) the CoP lies outside its band around the rolling contact line (fore-aft
+        # cop_band_m, lateral the foot's half width): 0 at the support nodes, where the rule is imposed
+        "max_cop_outside_band_m_samples": cop_out_samples,
+        "max_cop_outside_band_m_fine_grid": cop_out_fine,
         "min_clearance_m_fine_grid": float(min(hs.min(), hf.min() if hf.size else 0.0)),
         "peak_joint_torque_nm_per_kg": float(np.abs(tau).max() / m),
         "fine_grid_factor": 10,

@@ -113,3 +113,23 @@ def test_knee_angles_in_the_published_human_range(preset):
     knee_l = np.degrees(np.array(tr["q"])[:, names.index("knee_angle_l")])
     assert knee[right].max() <= 50
     assert knee_l.max() >= knee[right].max() + 15
+
+
+@pytest.mark.slow
+def test_contact_rules_at_every_support_sample_keep_the_reported_cop_in_its_band():
+    """With ``n_support_nodes=None`` the support nodes are the reported samples, so the CoP rules
+    (band around the rolling contact line, lateral limits) hold at every sample the result reports:
+    ``checks.max_cop_outside_band_m_samples`` is zero to the constraint tolerance (1e-7 BW m over a
+    vertical force of >= 0.05 BW: 2e-6 m).  With the default 20 nodes the same check reports how far
+    the CoP strays between nodes, which the fine grid bounds from above at the nodes' resolution."""
+    p = RunningProblem.preset("paper-normal")
+    p = p.model_copy(update={"options": p.options.model_copy(update={"n_support_nodes": None})})
+    d = solve(p).to_dict()
+    assert d["solver"]["status"] == "Solve_Succeeded", d["solver"]["status"]
+    c = d["checks"]
+    assert c["max_cop_outside_band_m_samples"] <= 1e-5
+    # between the samples the CoP leaves the band by no more than a fraction of the 2 cm band
+    assert c["max_cop_outside_band_m_fine_grid"] <= 0.01
+    default = _solved("paper-normal")[1]["checks"]
+    assert default["max_cop_outside_band_m_samples"] >= 0
+    assert c["max_cop_outside_band_m_fine_grid"] < default["max_cop_outside_band_m_fine_grid"]
