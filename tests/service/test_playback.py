@@ -666,6 +666,11 @@ def test_offline_html_plays_from_a_file_with_no_server(svc, browser, no_console_
     from web.playback.motion import Motion
     T = Motion(svc.client.get(f"/v1/jobs/{job['id']}/result").json(), n_strides=3).T
     labels, cursors, lags = set(), set(), []
+
+    def percent_at(c):
+        """% of stride the plots show at recording clock c: past the last of the 3 strides (before the
+        player loops) they stay at the end"""
+        return min(100.0, 100 * (c % T) / T) if c < 3 * T else 100.0
     for _ in range(16):
         labels.add(page.evaluate("() => window.__viserSceneTree.getState()['/runpredict_phase']?.message.props.text"))
         clock, pct = page.evaluate("() => [parseFloat(document.querySelector('input[type=hidden]').value), "
@@ -676,8 +681,7 @@ def test_offline_html_plays_from_a_file_with_no_server(svc, browser, no_console_
     labels.discard(None)
     # the plots' time cursor moves with the recording, at the clock's % of stride
     assert len(cursors) >= 3, cursors
-    assert all(p == pytest.approx(min(100.0, 100 * (c % T) / T) if c < 3 * T else 100.0, abs=0.05)
-               for c, p in lags), (T, lags)
+    assert all(p == pytest.approx(percent_at(c), abs=0.05) for c, p in lags), (T, lags)
     assert len(labels) >= 3, labels
     form = re.compile(r"^(support right|support left|flight) · stride [1-3]/3 · \d+ % of stride$")
     assert all(form.match(s) for s in labels), labels
@@ -698,7 +702,7 @@ def test_offline_html_plays_from_a_file_with_no_server(svc, browser, no_console_
     pcts = page.evaluate(CURSORS_JS)
     page.wait_for_timeout(400)
     assert float(page.locator("input[type=hidden]").first.input_value()) == clock     # paused
-    assert len(pcts) == 3 and all(p == pytest.approx(100 * (clock % T) / T, abs=0.05) for p in pcts), (clock, T, pcts)
+    assert len(pcts) == 3 and all(p == pytest.approx(percent_at(clock), abs=0.05) for p in pcts), (clock, T, pcts)
     assert abs(float(page.locator("input").first.input_value()) - clock) <= 0.051   # what the box shows
     page.close()
 
