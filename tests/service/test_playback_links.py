@@ -88,3 +88,17 @@ def test_solver_warnings_are_shown_with_the_inputs():
     text = inputs_markdown(job, {"gait": {}, "solver": {"status": "Solve_Succeeded", "warnings": [w]}})
     assert f"**Warning**: {w}" in text
     assert "Warning" not in inputs_markdown(job, {"gait": {}, "solver": {"status": "Solve_Succeeded"}})
+
+
+def test_the_cop_leaving_its_band_between_nodes_is_shown_with_the_inputs():
+    """The page draws the CoP trace; where the result's checks say it leaves its band at the samples
+    shown (between the support nodes, where the contact rules are imposed), the inputs say by how much."""
+    from types import SimpleNamespace
+
+    from web.playback.session import inputs_markdown
+    job = SimpleNamespace(id="j", preset="paper-normal", request={"model": "lower26"}, solve_seconds=None)
+    base = {"gait": {}, "solver": {"status": "Solve_Succeeded"}, "request": {"options": {"cop_band_m": 0.02}}}
+    text = inputs_markdown(job, {**base, "checks": {"max_cop_outside_band_m_samples": 0.0168}})
+    assert "**CoP**: up to 1.7 cm outside its +-2 cm band" in text
+    assert "**CoP**" not in inputs_markdown(job, {**base, "checks": {"max_cop_outside_band_m_samples": 0.0}})
+    assert "**CoP**" not in inputs_markdown(job, {**base, "checks": {}})   # results stored before the check

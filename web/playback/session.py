@@ -73,6 +73,13 @@ def inputs_markdown(job: JobView, result: Optional[dict]) -> str:
         if c:
             lines.append(f"**Checks**: vertical impulse ratio {c.get('vertical_impulse_ratio', float('nan')):.3f}, "
                          f"peak vertical GRF {c.get('peak_vertical_grf_bw', float('nan')):.2f} BW")
+            out = c.get("max_cop_outside_band_m_samples")
+            if out is not None and out > 1e-3:
+                # the CoP trace drawn here can leave its band between the support nodes (solver.solve._checks)
+                band = (result.get("request", {}).get("options") or {}).get("cop_band_m", 0.02)
+                lines.append(f"**CoP**: up to {100 * out:.1f} cm outside its +-{100 * band:.0f} cm band around the "
+                             f"rolling contact line at the samples shown (the contact rules hold at the support "
+                             f"nodes; n_support_nodes null imposes them at every sample)")
     if job.solve_seconds is not None:
         lines.append(f"**Job time** {job.solve_seconds:.1f} s")
     return "  \n".join(lines)
