@@ -351,7 +351,7 @@ def _result(tr: Transcription, x: np.ndarray, problem: RunningProblem) -> dict:
         "model": _model_dict(sk),
         "trajectory": traj,
         "stride": _stride(tr, traj),
-        "checks": _checks(tr, X, traj),
+        "checks": _checks(tr, X, traj, S),
         "design": {"Ps": _lists(np.array(Ps)), "Pf": _lists(np.array(Pf)), "prm": _lists(np.array(prm).ravel())},
     }
     return data
@@ -415,8 +415,9 @@ def _cop_outside_band(g, fy_bw) -> float:
     return float(max(0.0, np.max(-np.min(g[5:9], axis=0) / np.maximum(fy_bw, 1e-9))))
 
 
-def _checks(tr, X, traj) -> dict:
-    """Physics audit on a grid 10x finer than the nodes: impulse, flight dynamics, CoP band, slip."""
+def _checks(tr, X, traj, at_samples) -> dict:
+    """Physics audit on a grid 10x finer than the nodes: impulse, flight dynamics, CoP band, slip;
+    ``at_samples``: the support node outputs at the reported support samples (from :func:`_result`)."""
     gr = tr.grid
     W = tr.weight
     t_sup = np.linspace(0, gr.t_s, 10 * len(gr.t_sup))
@@ -427,14 +428,16 @@ def _checks(tr, X, traj) -> dict:
     # the contact rules hold at the support nodes but strike (soft landing: the force ramps up from
     # zero there) and take-off; audit them between the first and the last node where they are imposed
     first = 1 if tr.problem.options.soft_landing else 0
-    inside = (t_sup >= gr.t_sup[first] - 1e-12) & (t_sup <= gr.t_sup[-2] + 1e-12)
+
+    def ruled(t):
+        return (t >= gr.t_sup[first] - 1e-12) & (t <= gr.t_sup[-2] + 1e-12)
+
+    inside = ruled(t_sup)
     gc = np.array(sup["g_contact"])[:, inside]
     cop_out_fine = _cop_outside_band(gc, F[1, inside] / W)
     # the same at the reported samples (the result's cop_m): they fall between the support nodes
-    ts_out = gr.t[gr.sample_in_support]
-    ts_out = ts_out[(ts_out >= gr.t_sup[first] - 1e-12) & (ts_out <= gr.t_sup[-2] + 1e-12)]
-    sup_out, _, _ = tr.evaluate(X, ts_out, t_fl)
-    cop_out_samples = _cop_outside_band(np.array(sup_out["g_contact"]), np.array(sup_out["grf"])[1] / W)
+    on = ruled(gr.t[gr.sample_in_support])
+    cop_out_samples = _cop_outside_band(at_samples["g_contact"][:, on], at_samples["grf"][1, on] / W)
     rot = np.array(fl["rot_residual"])
     hs = np.array(sup["heights"])
     hf = np.array(fl["heights"])[:, 1:]

@@ -131,5 +131,4 @@ def test_contact_rules_at_every_support_sample_keep_the_reported_cop_in_its_band
     # between the samples the CoP leaves the band by no more than a fraction of the 2 cm band
     assert c["max_cop_outside_band_m_fine_grid"] <= 0.01
     default = _solved("paper-normal")[1]["checks"]
-    assert default["max_cop_outside_band_m_samples"] >= 0
     assert c["max_cop_outside_band_m_fine_grid"] < default["max_cop_outside_band_m_fine_grid"]
