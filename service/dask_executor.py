@@ -194,7 +194,7 @@ def _run_in_process(spec: dict, reporter: _DaskReporter, check) -> None:
     the attempt no longer owns the job (the stop event, the key released) and at ``wall_s +
     wall_time_grace_s`` (``failed`` / ``wall_time``).  A child that ended without settling is read as the
     local pool reads it (:meth:`JobProcess.settlement`: out of memory, lost, ...)."""
-    from .jobproc import JobProcess, apply_report
+    from .jobproc import KILL_TEXT, JobProcess, apply_report
 
     job_id, token, lease_s = spec["job_id"], spec["token"], spec["lease_s"]
     child_spec = {k: spec[k] for k in ("job_id", "token", "attempt", "request_json", "lease_s", "heartbeat_s",
@@ -232,15 +232,10 @@ def _run_in_process(spec: dict, reporter: _DaskReporter, check) -> None:
                 elif asked["cancel"] and cancel_seen is None:
                     cancel_seen = now
                     proc.tell("cancel")
-            if proc.killed_for is None:
-                if cancel_seen is not None and now - cancel_seen > kill_after:
-                    print(f"runpredict dask task {job_id}: cancel not honoured in time, killing solver process "
-                          f"{proc.pid}", file=sys.stderr)
-                    proc.kill("cancel")
-                elif now > proc.deadline:
-                    print(f"runpredict dask task {job_id}: wall-time backstop, killing solver process {proc.pid}",
-                          file=sys.stderr)
-                    proc.kill("wall_time")
+            why = proc.enforce(cancel_seen is not None and now - cancel_seen > kill_after, now)
+            if why is not None:
+                print(f"runpredict dask task {job_id}: {KILL_TEXT[why]}, killing solver process {proc.pid}",
+                      file=sys.stderr)
             time.sleep(PROC_TICK_S)
         proc.wait_exited()  # every report applied (the result may be a few MB on the pipe)
     except BaseException:

@@ -76,6 +76,10 @@ def apply_report(target, job_id: str, token: str, lease_s: float, msg: dict) -> 
         target.release(job_id, token, reason=msg.get("reason", "shutdown"))
 
 
+# what :meth:`JobProcess.enforce` killed for, as the executors log it
+KILL_TEXT = {"cancel": "cancel not honoured in time", "wall_time": "wall-time backstop"}
+
+
 class JobProcess:
     """A started solver worker process.  ``spec`` as :func:`service.worker.main` reads it (without
     ``report_fd``, added here); ``wall_s + wall_time_grace_s`` after the start is :attr:`deadline`."""
@@ -141,6 +145,18 @@ class JobProcess:
         if self.killed_for is None:
             self.killed_for = reason
         self.signal(signal.SIGKILL)
+
+    def enforce(self, cancel_overdue: bool, now: float) -> Optional[str]:
+        """The limits both executors hold a solver process to: a cancel not honoured in time, else the
+        hard wall time (``now`` on the monotonic clock against :attr:`deadline`).  SIGKILLs for the first
+        that applies and returns its reason (``"cancel"`` or ``"wall_time"``); None if neither does or the
+        process was already killed."""
+        if self.killed_for is not None:
+            return None
+        reason = "cancel" if cancel_overdue else "wall_time" if now > self.deadline else None
+        if reason is not None:
+            self.kill(reason)
+        return reason
 
     def tell(self, op: str) -> None:
         """A control line to a worker started with ``control=True`` (best effort: it may be gone)."""

@@ -39,7 +39,7 @@ import time
 from dataclasses import dataclass
 from typing import Optional
 
-from .jobproc import JobProcess, apply_report, describe_exit
+from .jobproc import KILL_TEXT, JobProcess, apply_report, describe_exit
 from .settings import Settings
 from .store import Claim, Store
 
@@ -152,12 +152,10 @@ class WorkerPool:
         wall_now = time.time()
         with self.lock:
             for s in live:
-                if s.claim.job_id in pending and wall_now - pending[s.claim.job_id] > self.cancel_kill_after_s:
-                    log.warning("job %s: cancel not honoured in time, killing worker %d", s.claim.job_id, s.proc.pid)
-                    s.proc.kill("cancel")
-                elif now > s.proc.deadline:
-                    log.warning("job %s: wall-time backstop, killing worker %d", s.claim.job_id, s.proc.pid)
-                    s.proc.kill("wall_time")
+                overdue = s.claim.job_id in pending and wall_now - pending[s.claim.job_id] > self.cancel_kill_after_s
+                why = s.proc.enforce(overdue, now)
+                if why is not None:
+                    log.warning("job %s: %s, killing worker %d", s.claim.job_id, KILL_TEXT[why], s.proc.pid)
 
     def _tick(self) -> None:
         for job_id, status in self.store.reap_expired():
