@@ -132,14 +132,22 @@ def build_nodal(x: ca.MX, groups: Sequence[NodeGroup],
         Yv = ca.vec(nd["Ysym"])
         nd["A"] = ca.sparsify(_constant(ca.jacobian(g_lin, Yv), syms, "constraint assembly"))
         nd["c"] = ca.sparsify(_constant(ca.gradient(f_lin, Yv), syms, "objective assembly"))
-    L = ca.Function("assemble", syms, [f_lin, g_lin])
+    L = ca.Function("assemble", syms, [g_lin])
 
     def mapped(fun, nd, *extra):
         gr = nd["gr"]
         return fun.map(gr.K, *parallel)(*gr.args, *extra)
 
     Y = [mapped(nd["F"], nd) for nd in node]
-    f, g = L(x, *Y)
+    g = L(x, *Y)
+    # the objective from its linear form, so that it reads only the groups it depends on (the cost
+    # nodes): Ipopt evaluates f as often as g, and through the assembly above each evaluation of f ran
+    # every node function (3.7 ms per evaluation for paper-backpack, as much as g)
+    f = ca.Function("objective_constant", syms, [f_lin])(*[ca.DM.zeros(s_.sparsity()) for s_ in syms])
+    f = f + ca.dot(ca.MX(c_x), x)
+    for nd, Yk in zip(node, Y):
+        if nd["c"].nnz():
+            f = f + ca.dot(ca.MX(nd["c"]), ca.vec(Yk))
     nlp = {"x": x, "f": f, "g": g}
 
     p = ca.MX.sym("p", 0)
