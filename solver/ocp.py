@@ -42,6 +42,7 @@ in flight, 20 support nodes)
 """
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -147,6 +148,24 @@ class Transcription:
         finally:
             self.sk, self.foot_r, self.foot_l, self.sole, self.weight = numeric
         self.f_sup, self.f_fl = self._bind_body(self.f_sup), self._bind_body(self.f_fl)
+
+    # options that only the NLP's assembly and Ipopt read, not the node functions, the body or the grid
+    ASSEMBLY_OPTIONS = ("n_flight_dynamics_nodes", "max_iter", "max_wall_time_s")
+
+    def for_problem(self, problem: RunningProblem) -> "Transcription":
+        """This transcription for ``problem``, which may differ from this one's problem only in
+        :attr:`ASSEMBLY_OPTIONS` (the flight continuation's second stage): the node functions, the body
+        and the grid are shared, so only :meth:`build` runs again (building the node functions took
+        0.33 s of paper-backpack's 0.6 s second-stage build)."""
+        def rest(p):
+            d = p.model_dump()
+            d["options"] = {k: v for k, v in d["options"].items() if k not in self.ASSEMBLY_OPTIONS}
+            return d
+        if rest(problem) != rest(self.problem):
+            raise ValueError("for_problem: the problems differ in more than the assembly options")
+        tr = copy.copy(self)
+        tr.problem = problem
+        return tr
 
     # ---------------------------------------------------------------------------------------------
     def _foot_points(self, foot):

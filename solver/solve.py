@@ -114,6 +114,23 @@ def _lists(a):
 # first stage's gait is returned instead (see solve).
 STAGE2_MAX_ITER = 250
 
+# How the second stage starts Ipopt from the first stage's optimum (primal only: stage 1's multipliers
+# made it slower, bench/RESULTS.md).  That optimum violates only the new rows, the flight rotational
+# dynamics between the spread nodes (BW m).  With Ipopt's default bound multipliers (all 1) the adaptive
+# barrier parameter jumped from mu_init 1e-4 to ~0.3 in the first iterations (the complementarity of a
+# slack of ~0.1 with a multiplier of 1) and the iterate climbed away, to ~6x the objective, before it came
+# back.  When the start is near (violation <= STAGE2_NEAR_BW_M), the bound multipliers are set from the
+# barrier parameter instead (z = mu / slack, Ipopt's bound_mult_init_method "mu-based") with mu_init 1e-3:
+# measured 2026-12-18 on the 18 cases (the two lower-body presets and the robustness grid), the 8 starts
+# at 0.022-0.047 BW m (every 2 m/s case, paper-normal 0.041, paper-backpack 0.025, two of the 3 m/s ones)
+# took 113 fewer second-stage iterations (464 -> 351; paper-normal 42 -> 13, paper-backpack 56 -> 32;
+# one case +10), the same optima within 4 %.  Farther starts (the other 3-5 m/s ones, 0.056-0.18 BW m)
+# were slower so (+102 iterations over 10), slower still with mu_init 1e-2 (+230 over the twelve 3-5 m/s
+# cases), so they keep Ipopt's multipliers and mu_init 1e-4.
+STAGE2_NEAR_BW_M = 0.05
+STAGE2_NEAR_MU_INIT = 1e-3
+STAGE2_FAR_MU_INIT = 1e-4
+
 
 def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]] = None,
           warm_start: Optional[dict] = None, *, should_stop: Optional[Callable[[], bool]] = None) -> Solution:
@@ -132,11 +149,11 @@ def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]
     """
     o = problem.options
     if not (o.flight_continuation and o.n_flight_dynamics_nodes is None and warm_start is None):
-        return _solve_once(problem, progress, warm_start, should_stop)
+        return _solve_once(problem, progress, warm_start, should_stop)[0]
     t0 = time.perf_counter()
     p1 = problem.model_copy(update={"options": o.model_copy(
         update={"n_flight_dynamics_nodes": max(2, o.n_ctrl_flight - 2)})})
-    s1 = _solve_once(p1, progress, None, should_stop)
+    s1, tr1 = _solve_once(p1, progress, None, should_stop)
     s1.data["request"] = problem.model_dump(mode="json")
     s1.problem = problem
     if s1.status == "User_Requested_Stop" or "design" not in s1.data:
@@ -155,10 +172,11 @@ def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]
 
     p2 = problem.model_copy(update={"options": o.model_copy(update={"max_wall_time_s": left,
                                                                      "max_iter": min(o.max_iter - n1, STAGE2_MAX_ITER)})})
-    s2 = _solve_once(p2, prog2, s1.data, should_stop, mu_init=1e-4)
+    s2 = _solve_once(p2, prog2, s1.data, should_stop, second_stage=tr1)[0]
     sv = s2.data["solver"]
     stage2 = {k: sv[k] for k in stage1 if k in sv}
     stage2["n_flight_dynamics_nodes"] = None
+    stage2.update(sv.pop("start", {}))
     fallback = not s2.success and s1.success and s2.status != "User_Requested_Stop"
     if fallback:
         # keep the converged spread-node gait, and say so: its flight moment residual between the nodes
@@ -179,8 +197,12 @@ def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]
     return out
 
 
-def _solve_once(problem: RunningProblem, progress, warm_start, should_stop, mu_init: Optional[float] = None):
-    """One Ipopt solve of ``problem`` (see :func:`solve`).
+def _solve_once(problem: RunningProblem, progress, warm_start, should_stop,
+                second_stage: Optional[Transcription] = None):
+    """One Ipopt solve of ``problem`` (see :func:`solve`): ``(Solution, Transcription or None)``.
+
+    ``second_stage``: the first stage's transcription, when this is the flight continuation's second
+    stage (its node functions are reused, and its start decides how Ipopt's multipliers start).
 
     ``progress`` is called at every Ipopt iteration; a truthy return stops Ipopt (``User_Requested_Stop``).
     ``should_stop`` (no arguments) is asked before each stage of the NLP build (transcription, derivative
@@ -195,14 +217,28 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop, mu_i
         return should_stop is not None and bool(should_stop())
 
     if stopped():
-        return _stopped_before_ipopt(problem, t0)
-    tr = Transcription(problem)
+        return _stopped_before_ipopt(problem, t0), None
+    tr = Transcription(problem) if second_stage is None else second_stage.for_problem(problem)
     if stopped():
-        return _stopped_before_ipopt(problem, t0)
+        return _stopped_before_ipopt(problem, t0), None
     nlp, lbx, ubx, lbg, ubg, gnames, derivatives = tr.build()
     if stopped():
-        return _stopped_before_ipopt(problem, t0)
+        return _stopped_before_ipopt(problem, t0), None
     o = problem.options
+    try:
+        with guess.stop_when(should_stop):
+            x0 = tr.lift(tr.initial_guess() if warm_start is None else _warm_vector(tr, warm_start))
+    except guess.Stopped:
+        return _stopped_before_ipopt(problem, t0), None
+    if stopped():
+        return _stopped_before_ipopt(problem, t0), None
+    start = {}
+    if second_stage is not None:   # how near the start is decides how Ipopt's multipliers start (STAGE2_NEAR_BW_M)
+        g0 = np.array(derivatives["jac_g"](x0, [])[0]).ravel()
+        v0 = float(np.max(np.maximum(lbg - g0, 0) + np.maximum(g0 - ubg, 0), initial=0))
+        near = v0 <= STAGE2_NEAR_BW_M
+        start = {"start_max_violation": v0, "mu_init": STAGE2_NEAR_MU_INIT if near else STAGE2_FAR_MU_INIT,
+                 "bound_mult_init_method": "mu-based" if near else "constant"}
     cb = _IterationCallback(nlp["x"].numel(), nlp["g"].numel(), _stop_either(progress, should_stop))
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
             "ipopt.max_iter": o.max_iter, "ipopt.max_wall_time": o.max_wall_time_s,
@@ -221,8 +257,9 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop, mu_i
             "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6,
             "ipopt.mu_strategy": "adaptive", "ipopt.obj_scaling_factor": o.objective_scale,
             "ipopt.hessian_approximation": "limited-memory" if o.hessian == "limited-memory" else "exact"}
-    if mu_init is not None:
-        opts["ipopt.mu_init"] = mu_init
+    if start:
+        opts["ipopt.mu_init"] = start["mu_init"]
+        opts["ipopt.bound_mult_init_method"] = start["bound_mult_init_method"]
     # exact derivatives assembled node by node (solver.nodal); CasADi's own would be the same, slower
     if o.derivatives == "nodal":
         opts.update({"grad_f": derivatives["grad_f"], "jac_g": derivatives["jac_g"]})
@@ -231,14 +268,7 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop, mu_i
     solver = ca.nlpsol("running", "ipopt", nlp, opts)
     cb.solver = solver
     if stopped():
-        return _stopped_before_ipopt(problem, t0)
-    try:
-        with guess.stop_when(should_stop):
-            x0 = tr.lift(tr.initial_guess() if warm_start is None else _warm_vector(tr, warm_start))
-    except guess.Stopped:
-        return _stopped_before_ipopt(problem, t0)
-    if stopped():
-        return _stopped_before_ipopt(problem, t0)
+        return _stopped_before_ipopt(problem, t0), None
     build_time = time.perf_counter() - t0
     t1 = time.perf_counter()
     sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
@@ -265,8 +295,10 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop, mu_i
         # whether the node derivatives ran as compiled code from the cache (solver.compiled) or in CasADi's VM
         "compiled": {"used": bool(tr.compiled_used), "key": tr.compiled_key, "error": tr.compiled_error},
     }
+    if start:
+        data["solver"]["start"] = start
     return Solution(problem, success, status, data["solver"]["iterations"], data["solver"]["objective"] or math.nan,
-                    viol, build_time, solve_time, data)
+                    viol, build_time, solve_time, data), tr
 
 
 def _stop_either(progress, should_stop):

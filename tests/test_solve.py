@@ -7,7 +7,7 @@ import pytest
 
 from runpredict.cli import main as cli_main
 from solver.problem import RunningProblem, SolverOptions
-from solver.solve import solve
+from solver.solve import STAGE2_NEAR_BW_M, solve
 from conftest import result_generalized_forces
 
 
@@ -84,6 +84,23 @@ def test_cancel_from_the_callback():
     p = RunningProblem.preset("paper-normal", options=SolverOptions(max_iter=50))
     sol = solve(p, progress=lambda pr: pr.iteration >= 2)
     assert sol.status == "User_Requested_Stop" and not sol.success
+
+
+@pytest.mark.slow
+def test_second_stage_start_is_measured_where_ipopt_starts():
+    """The flight continuation's second stage chooses how Ipopt's multipliers start from how far the
+    first stage's optimum is from the every-sample problem (``solver.solve.STAGE2_NEAR_BW_M``).  That
+    distance, computed from the NLP's constraints before Ipopt runs, is the primal infeasibility Ipopt
+    itself reports at the stage's iteration 0; and paper-normal's start (a 2 m/s flight) is a near one."""
+    seen = []
+    sol = solve(RunningProblem.preset("paper-normal"), progress=lambda pr: seen.append(pr) and False)
+    assert sol.status == "Solve_Succeeded", sol.status
+    st1, st2 = sol.data["solver"]["stages"]
+    first = [pr for pr in seen if pr.iteration == st1["iterations"] + 1]
+    assert len(first) == 1
+    assert first[0].inf_pr == pytest.approx(st2["start_max_violation"], rel=1e-9, abs=1e-12)
+    assert 0 < st2["start_max_violation"] <= STAGE2_NEAR_BW_M
+    assert st2["bound_mult_init_method"] == "mu-based" and st2["mu_init"] == 1e-3
 
 
 @pytest.mark.parametrize("argv, field", [
