@@ -145,7 +145,9 @@ def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]
     When the second stage does not converge but the first did, the first stage's gait is returned
     (``success`` true) with a line in ``solver.warnings`` saying that its flight dynamics hold at the
     spread nodes only; ``checks`` reports the residual between them.  Iteration and wall-time limits
-    are for both stages together.
+    are for both stages together.  The second stage reuses the first stage's node functions, and how
+    its Ipopt multipliers start depends on how near that start is (``STAGE2_NEAR_BW_M``; reported in
+    ``solver.stages[1]``).
     """
     o = problem.options
     if not (o.flight_continuation and o.n_flight_dynamics_nodes is None and warm_start is None):
