@@ -237,7 +237,7 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop,
     start = {}
     if second_stage is not None:   # how near the start is decides how Ipopt's multipliers start (STAGE2_NEAR_BW_M)
         g0 = np.array(derivatives["jac_g"](x0, [])[0]).ravel()
-        v0 = float(np.max(np.maximum(lbg - g0, 0) + np.maximum(g0 - ubg, 0), initial=0))
+        v0 = float(np.max(_outside(g0, lbg, ubg), initial=0))
         near = v0 <= STAGE2_NEAR_BW_M
         start = {"start_max_violation": v0, "mu_init": STAGE2_NEAR_MU_INIT if near else STAGE2_FAR_MU_INIT,
                  "bound_mult_init_method": "mu-based" if near else "constant"}
@@ -282,9 +282,9 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop,
     if not finite:  # Invalid_Number_Detected and the like: report the start point, honestly measured
         x = np.asarray(x0, float)
         gv = np.array(ca.Function("g", [nlp["x"]], [nlp["g"]])(x)).ravel()
-    viol = max(float(np.max(np.maximum(lbg - gv, 0), initial=0)), float(np.max(np.maximum(gv - ubg, 0), initial=0)),
-               float(np.max(np.maximum(lbx - x, 0), initial=0)), float(np.max(np.maximum(x - ubx, 0), initial=0)))
-    worst = gnames[int(np.argmax(np.maximum(lbg - gv, 0) + np.maximum(gv - ubg, 0)))] if len(gv) else ""
+    rows = _outside(gv, lbg, ubg)
+    viol = max(float(np.max(rows, initial=0)), float(np.max(_outside(x, lbx, ubx), initial=0)))
+    worst = gnames[int(np.argmax(rows))] if len(gv) else ""
     status = st.get("return_status", "unknown")
     success = bool(st.get("success", False)) and finite
     nd = sum(tr.sizes())
@@ -301,6 +301,11 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop,
         data["solver"]["start"] = start
     return Solution(problem, success, status, data["solver"]["iterations"], data["solver"]["objective"] or math.nan,
                     viol, build_time, solve_time, data), tr
+
+
+def _outside(v, lo, hi):
+    """How far each entry of ``v`` lies outside its bounds ``[lo, hi]`` (0 inside; infinite bounds allowed)."""
+    return np.maximum(lo - v, 0) + np.maximum(v - hi, 0)
 
 
 def _stop_either(progress, should_stop):
