@@ -30,7 +30,8 @@ def _problem_from_args(a):
         fields["arm_swing"] = True
     opts = {k: getattr(a, k) for k in ("n_samples", "n_ctrl_support", "n_ctrl_flight", "n_support_nodes",
                                         "n_flight_dynamics_nodes", "max_iter", "max_wall_time_s", "hessian", "derivatives", "threads",
-                                        "stance_spring_nm_per_rad_per_kg", "compiled") if getattr(a, k) is not None}
+                                        "stance_spring_nm_per_rad_per_kg", "stance_spring_limit_knee_deg",
+                                        "stance_spring_limit_ankle_deg", "compiled") if getattr(a, k) is not None}
     if opts:
         fields["options"] = SolverOptions(**opts)
     if a.preset:
@@ -156,6 +157,10 @@ def main(argv=None) -> int:
                         "first if not ('compile', ~1 min once per model), or never")
     s.add_argument("--stance-spring", dest="stance_spring_nm_per_rad_per_kg", type=float,
                    help="passive stance knee/ankle stiffness, N m/rad per kg of body mass")
+    s.add_argument("--stance-spring-limit-knee-deg", dest="stance_spring_limit_knee_deg", type=float,
+                   help="strain limit of the stance knee spring, deg (experimental; default: linear)")
+    s.add_argument("--stance-spring-limit-ankle-deg", dest="stance_spring_limit_ankle_deg", type=float,
+                   help="strain limit of the stance ankle spring, deg (experimental; default: linear)")
     s.add_argument("--max-iter", dest="max_iter", type=int)
     s.add_argument("--max-wall-time-s", dest="max_wall_time_s", type=float)
     s.add_argument("--warm-start", dest="warm_start", help="an earlier result JSON to start from")

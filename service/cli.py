@@ -99,7 +99,8 @@ def _copy_problem_flags(src: argparse.ArgumentParser, dst: argparse.ArgumentPars
 
 _OPTION_FLAGS = ("n_samples", "n_ctrl_support", "n_ctrl_flight", "n_support_nodes", "n_flight_dynamics_nodes",
                  "max_iter", "max_wall_time_s",
-                 "hessian", "threads", "stance_spring_nm_per_rad_per_kg", "compiled")
+                 "hessian", "threads", "stance_spring_nm_per_rad_per_kg", "stance_spring_limit_knee_deg",
+                 "stance_spring_limit_ankle_deg", "compiled")
 
 
 def body_from_args(a) -> dict:

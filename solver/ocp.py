@@ -584,16 +584,25 @@ class Transcription:
           angles are nearly undetermined: the reduced Hessian had eigenvalues ~1e-11 along them, and
           Ipopt's Newton steps ran away (|d| ~ 1e7);
         * in support, if ``q_rest`` (the strike angles) is given: tendon-like springs of the stance knee
-          and ankle, ``-k (q - q_rest)`` (option ``stance_spring_nm_per_rad_per_kg``)."""
+          and ankle, ``-k (q - q_rest)`` (option ``stance_spring_nm_per_rad_per_kg``), or, with a strain
+          limit ``d`` (options ``stance_spring_limit_knee_deg`` / ``_ankle_deg``), ``-k d tanh((q - q_rest) / d)``:
+          the same stiffness at small deflection, a free moment that never exceeds ``k d`` (a tendon in
+          series with its muscle stretches only a few per cent; beyond that the muscle, which the cost
+          charges, carries the load)."""
         o, sk, m = self.problem.options, self.sk, self.sk.total_mass
         P = [ca.SX(0)] * self.nj
         for nm in ("mtp_angle_r", "mtp_angle_l", "subtalar_angle_r", "subtalar_angle_l"):
             j = sk.index(nm) - 6
             P[j] = -o.foot_joint_stiffness_nm_per_rad_per_kg * m * qj[j]
         if q_rest is not None and o.stance_spring_nm_per_rad_per_kg > 0:
+            limits = (o.stance_spring_limit_knee_deg, o.stance_spring_limit_ankle_deg)
             for i, nm in enumerate(STANCE_SPRING_DOFS):
                 j = sk.index(nm) - 6
-                P[j] = P[j] - o.stance_spring_nm_per_rad_per_kg * m * (qj[j] - q_rest[i])
+                dq = qj[j] - q_rest[i]
+                if limits[i] is not None:
+                    d = math.radians(limits[i])
+                    dq = d * ca.tanh(dq / d)
+                P[j] = P[j] - o.stance_spring_nm_per_rad_per_kg * m * dq
         return ca.vertcat(*P)
 
     def _accel_regularization(self, qddj):

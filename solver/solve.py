@@ -148,7 +148,62 @@ def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]
     are for both stages together.  The second stage reuses the first stage's node functions, and how
     its Ipopt multipliers start depends on how near that start is (``STAGE2_NEAR_BW_M``; reported in
     ``solver.stages[1]``).
+
+    With strain-limited stance springs and no warm start, the linear-spring problem is solved first
+    and the limited one from its gait (:func:`_solve_spring_continuation`).
     """
+    o = problem.options
+    limited = o.stance_spring_limit_knee_deg is not None or o.stance_spring_limit_ankle_deg is not None
+    if limited and warm_start is None and o.stance_spring_nm_per_rad_per_kg > 0:
+        return _solve_spring_continuation(problem, progress, should_stop)
+    return _solve_flight_continuation(problem, progress, warm_start, should_stop)
+
+
+def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -> Solution:
+    """Strain-limited stance springs (``SolverOptions.stance_spring_limit_knee_deg`` / ``_ankle_deg``),
+    no warm start: solve with linear springs first (the usual stages), then the limited problem from
+    that gait, with the remaining iteration and wall-time budget.  Measured (docs/gait-quality.md,
+    2026-12-19): from the cold guess, paper-backpack with limits 18/15 deg converged to a stiff-legged
+    swing (knee 21 deg) at 0.0081; started from the linear-spring gait, to a flexed swing (59 deg) at
+    0.0047.  ``solver.stages`` lists the linear stages, then the limited one (``stance_spring_limits_deg``).
+    The result is the limited problem's, converged or not: never the linear gait in its place."""
+    o = problem.options
+    t0 = time.perf_counter()
+    p0 = problem.model_copy(update={"options": o.model_copy(
+        update={"stance_spring_limit_knee_deg": None, "stance_spring_limit_ankle_deg": None})})
+    s0 = _solve_flight_continuation(p0, progress, None, should_stop)
+    if s0.status == "User_Requested_Stop" or "design" not in s0.data:
+        s0.data["request"] = problem.model_dump(mode="json")
+        s0.problem = problem
+        return s0
+    sv0 = s0.data["solver"]
+    keys = ("status", "iterations", "objective", "max_constraint_violation", "build_time_s", "solve_time_s")
+    stages = [dict(st, stance_spring_limits_deg=None) for st in sv0.get("stages", [])] or \
+        [dict({k: sv0[k] for k in keys}, stance_spring_limits_deg=None)]
+    n0 = s0.iterations
+    left = o.max_wall_time_s - (time.perf_counter() - t0)
+    p1 = problem.model_copy(update={"options": o.model_copy(
+        update={"max_wall_time_s": max(left, 1.0), "max_iter": max(o.max_iter - n0, 1)})})
+
+    def prog1(p):
+        return progress(replace(p, iteration=p.iteration + n0 + 1)) if progress else False
+
+    out = _solve_once(p1, prog1, s0.data, should_stop)[0]
+    out.data["request"] = problem.model_dump(mode="json")
+    out.problem = problem
+    sv = out.data["solver"]
+    last = {k: sv[k] for k in keys if k in sv}
+    last["stance_spring_limits_deg"] = [o.stance_spring_limit_knee_deg, o.stance_spring_limit_ankle_deg]
+    sv["stages"] = stages + [last]
+    sv["iterations"] = out.iterations = n0 + out.iterations
+    sv["build_time_s"] = out.build_time_s = s0.build_time_s + out.build_time_s
+    sv["solve_time_s"] = out.solve_time_s = s0.solve_time_s + out.solve_time_s
+    return out
+
+
+def _solve_flight_continuation(problem: RunningProblem, progress, warm_start, should_stop) -> Solution:
+    """:func:`solve` without the spring continuation: the flight continuation (see :func:`solve`) when it
+    applies, else one Ipopt solve."""
     o = problem.options
     if not (o.flight_continuation and o.n_flight_dynamics_nodes is None and warm_start is None):
         return _solve_once(problem, progress, warm_start, should_stop)[0]

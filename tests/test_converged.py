@@ -132,3 +132,40 @@ def test_contact_rules_at_every_support_sample_keep_the_reported_cop_in_its_band
     assert c["max_cop_outside_band_m_fine_grid"] <= 0.01
     default = _solved("paper-normal")[1]["checks"]
     assert c["max_cop_outside_band_m_fine_grid"] < default["max_cop_outside_band_m_fine_grid"]
+
+
+@functools.lru_cache(maxsize=None)
+def _solved_limited(preset):
+    p = RunningProblem.preset(preset)
+    opts = p.options.model_copy(update={"stance_spring_limit_knee_deg": 18.0, "stance_spring_limit_ankle_deg": 15.0})
+    return solve(p.model_copy(update={"options": opts})).to_dict()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("preset", ["paper-normal", "paper-backpack"])
+def test_strain_limited_stance_springs_uncrouch_the_stance_knee_and_keep_the_swing(preset):
+    """Strain-limited stance springs (knee 18 deg, ankle 15 deg; experimental option, docs/gait-quality.md):
+    the limited problem is solved from the linear-spring gait and reported as such; the free spring can
+    no longer carry the whole extensor moment, so the stance knee is far less crouched than with linear
+    springs, while the swing knee still flexes well beyond it (Novacheck 1998: stance peak ~40-45 deg,
+    swing ~80-90 deg) and the vertical force stays in the published 1.5-3 body weights."""
+    d = _solved_limited(preset)
+    sv = d["solver"]
+    assert sv["status"] == "Solve_Succeeded" and sv["max_constraint_violation"] <= 1e-6
+    st = sv["stages"]
+    assert [s["stance_spring_limits_deg"] for s in st] == [None, None, [18.0, 15.0]]
+    assert sv["objective"] == st[-1]["objective"] and sv["iterations"] == sum(s["iterations"] for s in st)
+
+    def knees(r):
+        tr, names = r["trajectory"], r["model"]["dof_names"]
+        right = np.array(tr["contact"]["right"])
+        q = np.degrees(np.array(tr["q"]))
+        return q[right, names.index("knee_angle_r")], q[:, names.index("knee_angle_l")]
+
+    stance, swing = knees(d)
+    stance_lin, _ = knees(_solved(preset)[1])
+    assert stance.min() > 10 and swing.max() >= stance.max() + 15
+    # within 7 deg of the published peak, and at least 8 deg below the linear springs' crouch
+    assert stance.max() <= 52 and stance.max() <= stance_lin.max() - 8
+    assert 1.5 <= d["checks"]["peak_vertical_grf_bw"] <= 3.0
+    assert d["checks"]["peak_joint_torque_nm_per_kg"] < 5.0

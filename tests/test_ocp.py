@@ -297,3 +297,37 @@ def test_grid(T, t_s, n):
     assert all(np.min(np.abs(gr.t - t)) <= eps for t in nodes if t != t_s)  # and nothing else
     np.testing.assert_array_equal(gr.sample_in_support, gr.t <= t_s + eps)
     assert len(gr.t_sup) + len(gr.t_fl) == n + 1 + (0 if np.any(np.abs(gr.t - t_s) <= eps) else 1)
+
+
+def test_strain_limited_stance_spring_is_the_linear_one_at_small_deflection_and_bounded_beyond():
+    """``stance_spring_limit_knee_deg`` / ``_ankle_deg``: the passive moment ``-k d tanh(dq / d)`` has the
+    linear spring's stiffness at the rest angle (first-order identity, checked by its derivative), is
+    odd in the deflection, and never exceeds ``k d`` in magnitude; without a limit it is ``-k dq``
+    exactly."""
+    k, dk, da = 5.0, 18.0, 15.0
+    opts = RunningProblem.preset("paper-normal").options.model_copy(
+        update={"stance_spring_limit_knee_deg": dk, "stance_spring_limit_ankle_deg": da})
+    lim = Transcription(RunningProblem.preset("paper-normal", options=opts))
+    lin = Transcription(RunningProblem.preset("paper-normal"))
+    m = lim.sk.total_mass
+    qj, q_rest = ca.SX.sym("qj", lim.nj), ca.SX.sym("q_rest", 2)
+    f_lim = ca.Function("p", [qj, q_rest], [lim._passive(qj, q_rest)])
+    f_lin = ca.Function("p", [qj, q_rest], [lin._passive(qj, q_rest)])
+    jk, ja = lim.sk.index("knee_angle_r") - 6, lim.sk.index("ankle_angle_r") - 6
+    dfdq = ca.Function("d", [qj, q_rest], [ca.jacobian(lim._passive(qj, q_rest), qj)])
+    rest = np.array([0.4, 0.1])
+    q0 = np.zeros(lim.nj)
+    q0[jk], q0[ja] = rest
+    J = np.array(dfdq(q0, rest))
+    assert J[jk, jk] == pytest.approx(-k * m, rel=1e-12) and J[ja, ja] == pytest.approx(-k * m, rel=1e-12)
+    for j, d, i in ((jk, dk, 0), (ja, da, 1)):
+        for dq in np.radians([-80.0, -20.0, -2.0, 1e-3, 2.0, 20.0, 80.0]):
+            q = q0.copy()
+            q[j] = rest[i] + dq
+            p_lim, p_lin = float(f_lim(q, rest)[j]), float(f_lin(q, rest)[j])
+            assert p_lin == pytest.approx(-k * m * dq, rel=1e-12)
+            assert abs(p_lim) < k * m * np.radians(d)
+            assert np.sign(p_lim) == -np.sign(dq) and abs(p_lim) <= abs(p_lin)
+            q2 = q0.copy()
+            q2[j] = rest[i] - dq
+            assert float(f_lim(q2, rest)[j]) == pytest.approx(-p_lim, rel=1e-12)
