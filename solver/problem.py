@@ -70,13 +70,13 @@ class SolverOptions(BaseModel):
     stance_spring_nm_per_rad_per_kg: float = Field(5.0, ge=0.0, le=20.0, description="passive (tendon-like) "
                                                    "stiffness of the stance knee and ankle, not in the cost")
     stance_spring_limit_knee_deg: Optional[float] = Field(
-        None, ge=5.0, le=60.0, description="strain limit of the stance knee's spring: its moment saturates "
-        "smoothly, -k d tanh((q - q_rest) / d), so at most k d is carried free (a tendon stretches only a "
-        "few per cent); None: linear. When a limit is set, solve() first solves with linear springs and "
-        "starts the limited problem there (docs/gait-quality.md: cold starts landed in a stiff-swing "
-        "optimum at 1.7x the cost). Experimental, not the default")
+        18.0, ge=5.0, le=60.0, description="strain limit of the stance knee's spring, deg: its moment "
+        "saturates smoothly, -k d tanh((q - q_rest) / d), so at most k d is carried free (a tendon stretches "
+        "only a few per cent; beyond that the muscle, which the cost charges, carries the load); None: "
+        "linear (the crouched stance of 2026-12-18). solve() reaches the limited problem through a short "
+        "linear-spring path (docs/gait-quality.md: from the cold guess it found a stiff-swing optimum)")
     stance_spring_limit_ankle_deg: Optional[float] = Field(
-        None, ge=5.0, le=60.0, description="strain limit of the stance ankle's spring (see "
+        15.0, ge=5.0, le=60.0, description="strain limit of the stance ankle's spring, deg (see "
         "stance_spring_limit_knee_deg)")
     stance_knee_rest_deg: Optional[float] = Field(None, ge=0.0, le=60.0, description="rest angle of the "
                                                   "stance knee spring; None: the knee's strike angle "

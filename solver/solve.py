@@ -114,6 +114,10 @@ def _lists(a):
 # first stage's gait is returned instead (see solve).
 STAGE2_MAX_ITER = 250
 
+# The linear-spring path of the spring continuation (see _solve_spring_continuation): this many Ipopt
+# iterations, converged or not.
+SPRING_PATH_MAX_ITER = 25
+
 # How the second stage starts Ipopt from the first stage's optimum (primal only: stage 1's multipliers
 # made it slower, bench/RESULTS.md).  That optimum violates only the new rows, the flight rotational
 # dynamics between the spread nodes (BW m).  With Ipopt's default bound multipliers (all 1) the adaptive
@@ -160,30 +164,45 @@ def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]
 
 
 def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -> Solution:
-    """Strain-limited stance springs (``SolverOptions.stance_spring_limit_knee_deg`` / ``_ankle_deg``),
-    no warm start: solve with linear springs first (the usual stages), then the limited problem from
-    that gait, with the remaining iteration and wall-time budget.  Measured (docs/gait-quality.md,
-    2026-12-19): from the cold guess, paper-backpack with limits 18/15 deg converged to a stiff-legged
-    swing (knee 21 deg) at 0.0081; started from the linear-spring gait, to a flexed swing (59 deg) at
-    0.0047.  ``solver.stages`` lists the linear stages, then the limited one (``stance_spring_limits_deg``).
-    The result is the limited problem's, converged or not: never the linear gait in its place."""
+    """Strain-limited stance springs (``SolverOptions.stance_spring_limit_knee_deg`` / ``_ankle_deg``, the
+    default), no warm start: a short path with linear springs first, then the requested problem.
+
+    Stage 1: linear springs, the flight's rotational dynamics at ``n_ctrl_flight - 2`` spread nodes (as the
+    flight continuation's first stage), at most ``SPRING_PATH_MAX_ITER`` Ipopt iterations: it is a path into
+    the basin, not a solution (its status is usually Maximum_Iterations_Exceeded, and that is fine).
+    Stage 2: the requested problem, from stage 1's iterate, with the remaining budget.
+
+    Measured 2026-12-19 (docs/gait-quality.md), limits 18 / 15 deg: from the cold guess, paper-backpack
+    converged to a stiff-legged swing (knee 21 deg) at 0.0081; started from linear-spring iterates, to a
+    flexed swing (59-63 deg) at 0.0045-0.0047.  Stopping the linear path after 25 iterations instead of
+    solving it (two stages, 43-87 iterations) reached the same optima or better, in fewer iterations in
+    all: paper-normal 25 + 32, paper-backpack 25 + 60.  ``solver.stages`` reports both stages
+    (``stance_spring_limits_deg``: None for the linear path).  The result is always the requested
+    problem's, converged or not: never the linear path's iterate in its place."""
     o = problem.options
     t0 = time.perf_counter()
-    p0 = problem.model_copy(update={"options": o.model_copy(
-        update={"stance_spring_limit_knee_deg": None, "stance_spring_limit_ankle_deg": None})})
-    s0 = _solve_flight_continuation(p0, progress, None, should_stop)
+    every = o.flight_continuation and o.n_flight_dynamics_nodes is None
+    p0 = problem.model_copy(update={"options": o.model_copy(update={
+        "stance_spring_limit_knee_deg": None, "stance_spring_limit_ankle_deg": None,
+        "n_flight_dynamics_nodes": max(2, o.n_ctrl_flight - 2) if every else o.n_flight_dynamics_nodes,
+        "max_iter": min(SPRING_PATH_MAX_ITER, o.max_iter)})})
+    s0 = _solve_once(p0, progress, None, should_stop)[0]
+    s0.data["request"] = problem.model_dump(mode="json")
+    s0.problem = problem
     if s0.status == "User_Requested_Stop" or "design" not in s0.data:
-        s0.data["request"] = problem.model_dump(mode="json")
-        s0.problem = problem
         return s0
-    sv0 = s0.data["solver"]
     keys = ("status", "iterations", "objective", "max_constraint_violation", "build_time_s", "solve_time_s")
-    stages = [dict(st, stance_spring_limits_deg=None) for st in sv0.get("stages", [])] or \
-        [dict({k: sv0[k] for k in keys}, stance_spring_limits_deg=None)]
+    stage1 = {k: s0.data["solver"][k] for k in keys}
+    stage1.update(n_flight_dynamics_nodes=p0.options.n_flight_dynamics_nodes, stance_spring_limits_deg=None)
     n0 = s0.iterations
     left = o.max_wall_time_s - (time.perf_counter() - t0)
-    p1 = problem.model_copy(update={"options": o.model_copy(
-        update={"max_wall_time_s": max(left, 1.0), "max_iter": max(o.max_iter - n0, 1)})})
+    if left <= 1.0 or n0 >= o.max_iter:   # the budget is for both stages: the path's iterate is no answer
+        st = "Maximum_Iterations_Exceeded" if n0 >= o.max_iter else "Maximum_WallTime_Exceeded"
+        s0.data["solver"].update(success=False, status=st, stages=[stage1])
+        s0.success, s0.status = False, st
+        return s0
+    p1 = problem.model_copy(update={"options": o.model_copy(update={"max_wall_time_s": left,
+                                                                     "max_iter": o.max_iter - n0})})
 
     def prog1(p):
         return progress(replace(p, iteration=p.iteration + n0 + 1)) if progress else False
@@ -192,9 +211,10 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
     out.data["request"] = problem.model_dump(mode="json")
     out.problem = problem
     sv = out.data["solver"]
-    last = {k: sv[k] for k in keys if k in sv}
-    last["stance_spring_limits_deg"] = [o.stance_spring_limit_knee_deg, o.stance_spring_limit_ankle_deg]
-    sv["stages"] = stages + [last]
+    stage2 = {k: sv[k] for k in keys if k in sv}
+    stage2.update(n_flight_dynamics_nodes=o.n_flight_dynamics_nodes,
+                  stance_spring_limits_deg=[o.stance_spring_limit_knee_deg, o.stance_spring_limit_ankle_deg])
+    sv["stages"] = [stage1, stage2]
     sv["iterations"] = out.iterations = n0 + out.iterations
     sv["build_time_s"] = out.build_time_s = s0.build_time_s + out.build_time_s
     sv["solve_time_s"] = out.solve_time_s = s0.solve_time_s + out.solve_time_s

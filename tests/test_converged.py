@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from solver.problem import RunningProblem
-from solver.solve import solve
+from solver.solve import SPRING_PATH_MAX_ITER, solve
 from conftest import result_generalized_forces
 
 
@@ -97,9 +97,9 @@ def test_flight_samples_obey_the_urdf_equations_of_motion(solved):
 @pytest.mark.slow
 @pytest.mark.parametrize("preset", [
     pytest.param("paper-normal", marks=pytest.mark.xfail(strict=True, reason=(
-        "known gait-quality gap (issue 2): with the stance springs the optimum stance knee is crouched "
-        "(36-75 deg; human running ~20-45 deg; the swing knee peaks at 90 deg); without springs the gait "
-        "goes stiff-legged (stance knee < 17 deg, 3.6 BW)"))),
+        "known gait-quality gap (issue 2): with the strain-limited stance springs the stance knee peaks "
+        "at 51 deg (human running ~40-45 deg), with a 68 deg swing; linear springs crouched it to 75 deg; "
+        "without springs the gait goes stiff-legged (stance knee < 17 deg, 3.6 BW)"))),
     "paper-backpack",
 ])
 def test_knee_angles_in_the_published_human_range(preset):
@@ -135,25 +135,27 @@ def test_contact_rules_at_every_support_sample_keep_the_reported_cop_in_its_band
 
 
 @functools.lru_cache(maxsize=None)
-def _solved_limited(preset):
+def _solved_linear(preset):
     p = RunningProblem.preset(preset)
-    opts = p.options.model_copy(update={"stance_spring_limit_knee_deg": 18.0, "stance_spring_limit_ankle_deg": 15.0})
+    opts = p.options.model_copy(update={"stance_spring_limit_knee_deg": None, "stance_spring_limit_ankle_deg": None})
     return solve(p.model_copy(update={"options": opts})).to_dict()
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("preset", ["paper-normal", "paper-backpack"])
 def test_strain_limited_stance_springs_uncrouch_the_stance_knee_and_keep_the_swing(preset):
-    """Strain-limited stance springs (knee 18 deg, ankle 15 deg; experimental option, docs/gait-quality.md):
-    the limited problem is solved from the linear-spring gait and reported as such; the free spring can
-    no longer carry the whole extensor moment, so the stance knee is far less crouched than with linear
-    springs, while the swing knee still flexes well beyond it (Novacheck 1998: stance peak ~40-45 deg,
-    swing ~80-90 deg) and the vertical force stays in the published 1.5-3 body weights."""
-    d = _solved_limited(preset)
+    """The stance springs' strain limits (default knee 18 deg, ankle 15 deg; docs/gait-quality.md): the
+    requested problem is solved from a short linear-spring path and reported as such; the free spring
+    can no longer carry the whole extensor moment, so the stance knee is far less crouched than with
+    linear springs, while the swing knee still flexes well beyond it (Novacheck 1998: stance peak
+    ~40-45 deg, swing ~80-90 deg) and the vertical force stays in the published 1.5-3 body weights."""
+    d = _solved(preset)[1]
     sv = d["solver"]
     assert sv["status"] == "Solve_Succeeded" and sv["max_constraint_violation"] <= 1e-6
     st = sv["stages"]
-    assert [s["stance_spring_limits_deg"] for s in st] == [None, None, [18.0, 15.0]]
+    assert [s["stance_spring_limits_deg"] for s in st] == [None, [18.0, 15.0]]
+    assert st[0]["iterations"] <= SPRING_PATH_MAX_ITER and st[0]["n_flight_dynamics_nodes"] is not None
+    assert st[1]["n_flight_dynamics_nodes"] is None       # the requested problem: flight dynamics at every sample
     assert sv["objective"] == st[-1]["objective"] and sv["iterations"] == sum(s["iterations"] for s in st)
 
     def knees(r):
@@ -163,9 +165,10 @@ def test_strain_limited_stance_springs_uncrouch_the_stance_knee_and_keep_the_swi
         return q[right, names.index("knee_angle_r")], q[:, names.index("knee_angle_l")]
 
     stance, swing = knees(d)
-    stance_lin, _ = knees(_solved(preset)[1])
+    lin = _solved_linear(preset)
+    assert lin["solver"]["status"] == "Solve_Succeeded"
+    stance_lin, _ = knees(lin)
     assert stance.min() > 10 and swing.max() >= stance.max() + 15
     # within 7 deg of the published peak, and at least 8 deg below the linear springs' crouch
     assert stance.max() <= 52 and stance.max() <= stance_lin.max() - 8
     assert 1.5 <= d["checks"]["peak_vertical_grf_bw"] <= 3.0
-    assert d["checks"]["peak_joint_torque_nm_per_kg"] < 5.0

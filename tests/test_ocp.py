@@ -300,7 +300,7 @@ def test_grid(T, t_s, n):
 
 
 def test_strain_limited_stance_spring_is_the_linear_one_at_small_deflection_and_bounded_beyond():
-    """``stance_spring_limit_knee_deg`` / ``_ankle_deg``: the passive moment ``-k d tanh(dq / d)`` has the
+    """``stance_spring_limit_knee_deg`` / ``_ankle_deg`` (the default): the passive moment ``-k d tanh(dq / d)`` has the
     linear spring's stiffness at the rest angle (first-order identity, checked by its derivative), is
     odd in the deflection, and never exceeds ``k d`` in magnitude; without a limit it is ``-k dq``
     exactly."""
@@ -308,7 +308,8 @@ def test_strain_limited_stance_spring_is_the_linear_one_at_small_deflection_and_
     opts = RunningProblem.preset("paper-normal").options.model_copy(
         update={"stance_spring_limit_knee_deg": dk, "stance_spring_limit_ankle_deg": da})
     lim = Transcription(RunningProblem.preset("paper-normal", options=opts))
-    lin = Transcription(RunningProblem.preset("paper-normal"))
+    lin = Transcription(RunningProblem.preset("paper-normal", options=opts.model_copy(
+        update={"stance_spring_limit_knee_deg": None, "stance_spring_limit_ankle_deg": None})))
     m = lim.sk.total_mass
     qj, q_rest = ca.SX.sym("qj", lim.nj), ca.SX.sym("q_rest", 2)
     f_lim = ca.Function("p", [qj, q_rest], [lim._passive(qj, q_rest)])

@@ -93,7 +93,10 @@ def test_second_stage_start_is_measured_where_ipopt_starts():
     distance, computed from the NLP's constraints before Ipopt runs, is the primal infeasibility Ipopt
     itself reports at the stage's iteration 0; and paper-normal's start (a 2 m/s flight) is a near one."""
     seen = []
-    sol = solve(RunningProblem.preset("paper-normal"), progress=lambda pr: seen.append(pr) and False)
+    p = RunningProblem.preset("paper-normal")
+    p = p.model_copy(update={"options": p.options.model_copy(   # linear springs: the flight continuation alone
+        update={"stance_spring_limit_knee_deg": None, "stance_spring_limit_ankle_deg": None})})
+    sol = solve(p, progress=lambda pr: seen.append(pr) and False)
     assert sol.status == "Solve_Succeeded", sol.status
     st1, st2 = sol.data["solver"]["stages"]
     first = [pr for pr in seen if pr.iteration == st1["iterations"] + 1]
