@@ -142,6 +142,7 @@ class Transcription:
         self.sk, self.foot_r, self.foot_l = psk, psk.feet["right"], psk.feet["left"]
         self.sole = Sole(self.foot_r.ankle_height, self.foot_r.heel_x, self.foot_r.ball_x)
         self.weight = psk.total_mass * 9.81
+        self._parametric = (self.sk, self.foot_r, self.foot_l, self.sole, self.weight)
         try:
             self._build_node_functions()
             self._build_nlp_node_functions()
@@ -149,22 +150,39 @@ class Transcription:
             self.sk, self.foot_r, self.foot_l, self.sole, self.weight = numeric
         self.f_sup, self.f_fl = self._bind_body(self.f_sup), self._bind_body(self.f_fl)
 
+    def _with_parametric_body(self, build):
+        """Run ``build()`` with the body's numbers as symbols (as the node functions are built)."""
+        numeric = (self.sk, self.foot_r, self.foot_l, self.sole, self.weight)
+        self.sk, self.foot_r, self.foot_l, self.sole, self.weight = self._parametric
+        try:
+            build()
+        finally:
+            self.sk, self.foot_r, self.foot_l, self.sole, self.weight = numeric
+
     # options that only the NLP's assembly and Ipopt read, not the node functions, the body or the grid
     ASSEMBLY_OPTIONS = ("n_flight_dynamics_nodes", "max_iter", "max_wall_time_s")
+    # options that only the cost's node functions read (rebuilt by for_problem)
+    COST_OPTIONS = ("stance_spring_limit_knee_deg", "stance_spring_limit_ankle_deg")
 
     def for_problem(self, problem: RunningProblem) -> "Transcription":
         """This transcription for ``problem``, which may differ from this one's problem only in
-        :attr:`ASSEMBLY_OPTIONS` (the flight continuation's second stage): the node functions, the body
-        and the grid are shared, so only :meth:`build` runs again (building the node functions took
-        0.33 s of paper-backpack's 0.6 s second-stage build)."""
+        :attr:`ASSEMBLY_OPTIONS` and :attr:`COST_OPTIONS` (the second stage of the flight or the spring
+        continuation): the body, the grid and the node functions are shared (the cost's node functions
+        are rebuilt if a cost option differs), so only :meth:`build` runs again (building the node
+        functions took 0.33 s of paper-backpack's 0.6 s second-stage build)."""
         def rest(p):
             d = p.model_dump()
-            d["options"] = {k: v for k, v in d["options"].items() if k not in self.ASSEMBLY_OPTIONS}
+            d["options"] = {k: v for k, v in d["options"].items()
+                            if k not in self.ASSEMBLY_OPTIONS + self.COST_OPTIONS}
             return d
         if rest(problem) != rest(self.problem):
-            raise ValueError("for_problem: the problems differ in more than the assembly options")
+            raise ValueError("for_problem: the problems differ in more than the assembly and cost options")
         tr = copy.copy(self)
         tr.problem = problem
+        if any(getattr(problem.options, k) != getattr(self.problem.options, k) for k in self.COST_OPTIONS):
+            tr._node_jac = {k: v for k, v in self._node_jac.items() if not k.endswith("_cost")}
+            th_in, th_nm = tr._theta_input()
+            tr._with_parametric_body(lambda: tr._build_cost_functions(th_in, th_nm))
         return tr
 
     # ---------------------------------------------------------------------------------------------
@@ -703,12 +721,6 @@ class Transcription:
             geo.append(self._elbows(q))
         self.g_sup_geo = Fn("sup_geo", [qp, qdp, qj, qdj, *th_in], geo, ["q_pel", "qd_pel", "qj", "qdj", *th_nm],
                             geo_names)
-        tw = ca.SX.sym("tau", nj)
-        q_rest = ca.SX.sym("q_rest", len(STANCE_SPRING_DOFS))
-        r = ca.vertcat(tw - self._passive(qj, q_rest) / W, self._accel_regularization(qddj))
-        self.g_sup_cost = Fn("sup_cost", [tw, qj, qddj, q_rest, *th_in], [ca.sumsqr(r)],
-                             ["tau", "qj", "qddj", "q_rest", *th_nm], ["cost"])
-        self.r_sup_cost = Fn("sup_residual", [tw, qj, qddj, q_rest, *th_in], [r])
         # ---- flight
         f = self.f_fl
         ins = f.sx_in()                       # th, thd, thdd, qj, qdj, qddj, c_to, v_to, tt, theta
@@ -723,6 +735,18 @@ class Transcription:
                            ["p", "pd", "pdd", "th", "thd", "thdd", "qj", "qdj", "qddj", *th_nm], ["tau", "rot_residual"])
         self.g_fl_geo = Fn("fl_geo", [p, th, qj, *th_in], [self._heights(qf, self.points_fl)],
                            ["p", "th", "qj", *th_nm], ["heights"])
+        self._build_cost_functions(th_in, th_nm)
+
+    def _build_cost_functions(self, th_in, th_nm):
+        """The node cost functions ``sup_cost`` / ``fl_cost`` and their residuals (see
+        :meth:`_build_nlp_node_functions`); the only node functions that read :attr:`COST_OPTIONS`."""
+        nj, W, Fn = self.nj, self.weight, ca.Function
+        tw, qj, qddj = ca.SX.sym("tau", nj), ca.SX.sym("qj", nj), ca.SX.sym("qddj", nj)
+        q_rest = ca.SX.sym("q_rest", len(STANCE_SPRING_DOFS))
+        r = ca.vertcat(tw - self._passive(qj, q_rest) / W, self._accel_regularization(qddj))
+        self.g_sup_cost = Fn("sup_cost", [tw, qj, qddj, q_rest, *th_in], [ca.sumsqr(r)],
+                             ["tau", "qj", "qddj", "q_rest", *th_nm], ["cost"])
+        self.r_sup_cost = Fn("sup_residual", [tw, qj, qddj, q_rest, *th_in], [r])
         r = ca.vertcat(tw - self._passive(qj) / W, self._accel_regularization(qddj))
         self.g_fl_cost = Fn("fl_cost", [tw, qj, qddj, *th_in], [ca.sumsqr(r)], ["tau", "qj", "qddj", *th_nm], ["cost"])
         self.r_fl_cost = Fn("fl_residual", [tw, qj, qddj, *th_in], [r])

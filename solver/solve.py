@@ -186,7 +186,7 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
         "stance_spring_limit_knee_deg": None, "stance_spring_limit_ankle_deg": None,
         "n_flight_dynamics_nodes": max(2, o.n_ctrl_flight - 2) if every else o.n_flight_dynamics_nodes,
         "max_iter": min(SPRING_PATH_MAX_ITER, o.max_iter)})})
-    s0 = _solve_once(p0, progress, None, should_stop)[0]
+    s0, tr0 = _solve_once(p0, progress, None, should_stop)
     s0.data["request"] = problem.model_dump(mode="json")
     s0.problem = problem
     if s0.status == "User_Requested_Stop" or "design" not in s0.data:
@@ -207,7 +207,7 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
     def prog1(p):
         return progress(replace(p, iteration=p.iteration + n0 + 1)) if progress else False
 
-    out = _solve_once(p1, prog1, s0.data, should_stop)[0]
+    out = _solve_once(p1, prog1, s0.data, should_stop, reuse=tr0)[0]
     out.data["request"] = problem.model_dump(mode="json")
     out.problem = problem
     sv = out.data["solver"]
@@ -275,11 +275,12 @@ def _solve_flight_continuation(problem: RunningProblem, progress, warm_start, sh
 
 
 def _solve_once(problem: RunningProblem, progress, warm_start, should_stop,
-                second_stage: Optional[Transcription] = None):
+                second_stage: Optional[Transcription] = None, reuse: Optional[Transcription] = None):
     """One Ipopt solve of ``problem`` (see :func:`solve`): ``(Solution, Transcription or None)``.
 
     ``second_stage``: the first stage's transcription, when this is the flight continuation's second
     stage (its node functions are reused, and its start decides how Ipopt's multipliers start).
+    ``reuse``: an earlier stage's transcription whose node functions are reused (``for_problem``), nothing else.
 
     ``progress`` is called at every Ipopt iteration; a truthy return stops Ipopt (``User_Requested_Stop``).
     ``should_stop`` (no arguments) is asked before each stage of the NLP build (transcription, derivative
@@ -295,7 +296,8 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop,
 
     if stopped():
         return _stopped_before_ipopt(problem, t0), None
-    tr = Transcription(problem) if second_stage is None else second_stage.for_problem(problem)
+    base = second_stage if second_stage is not None else reuse
+    tr = Transcription(problem) if base is None else base.for_problem(problem)
     if stopped():
         return _stopped_before_ipopt(problem, t0), None
     nlp, lbx, ubx, lbg, ubg, gnames, derivatives = tr.build()

@@ -332,3 +332,24 @@ def test_strain_limited_stance_spring_is_the_linear_one_at_small_deflection_and_
             q2 = q0.copy()
             q2[j] = rest[i] - dq
             assert float(f_lim(q2, rest)[j]) == pytest.approx(-p_lim, rel=1e-12)
+
+
+def test_for_problem_rebuilds_the_cost_when_a_cost_option_differs():
+    """The spring continuation's second stage reuses the first stage's node functions
+    (``Transcription.for_problem``): its cost functions must be those a fresh transcription of the
+    second stage's problem builds, and the first stage's must stay its own."""
+    base = RunningProblem.preset("paper-normal")
+    lin_opts = base.options.model_copy(update={"stance_spring_limit_knee_deg": None, "stance_spring_limit_ankle_deg": None})
+    lin = Transcription(base.model_copy(update={"options": lin_opts}))
+    fresh = Transcription(base)
+    reused = lin.for_problem(base)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        args = [rng.normal(scale=0.5, size=fresh.g_sup_cost.size_in(i)) for i in range(fresh.g_sup_cost.n_in() - 1)]
+        theta = fresh.theta_value
+        want = float(fresh.g_sup_cost(*args, theta))
+        assert float(reused.g_sup_cost(*args, theta)) == pytest.approx(want, rel=1e-12)
+        assert float(lin.g_sup_cost(*args, theta)) != pytest.approx(want, rel=1e-6)
+    other = base.model_copy(update={"backpack_kg": 5.0})     # another body: not a for_problem change
+    with pytest.raises(ValueError, match="for_problem"):
+        lin.for_problem(other)
