@@ -12,6 +12,8 @@ import sys
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: one BLAS thread per solve
 
+import numpy as np  # noqa: E402
+
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 from solver.gait import GaitError  # noqa: E402
@@ -27,6 +29,15 @@ def _flight(s: dict) -> str:
     return "every sample" if not st or st[-1].get("n_flight_dynamics_nodes") is None else "spread nodes"
 
 
+def _knees(r):
+    """Right knee over right support (min-max) and the left (swing) knee's peak over the step, deg."""
+    tr, names = r["trajectory"], r["model"]["dof_names"]
+    q = np.degrees(np.array(tr["q"]))
+    right = np.array(tr["contact"]["right"])
+    k = q[right, names.index("knee_angle_r")]
+    return f"{k.min():.1f}-{k.max():.1f} | {q[:, names.index('knee_angle_l')].max():.1f}"
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--speeds", nargs="*", type=float, default=[2, 3, 4, 5])
@@ -36,8 +47,8 @@ def main():
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "ROBUSTNESS.md"))
     a = ap.parse_args()
     rows = ["", f"## {datetime.datetime.now().isoformat(timespec='minutes')}: `{' '.join(sys.argv)}`", "",
-            "| speed (m/s) | pack (kg) | height (m) | status | iterations | build+solve (s) | peak GRF (BW) | impulse ratio | flight dynamics | fine-grid flight moment (BW m) |",
-            "|---|---|---|---|---|---|---|---|---|---|"]
+            "| speed (m/s) | pack (kg) | height (m) | status | iterations | build+solve (s) | peak GRF (BW) | impulse ratio | flight dynamics | fine-grid flight moment (BW m) | stance knee (deg) | swing knee max (deg) |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for v in a.speeds:
         for pk in a.packs:
             for h in a.heights:
@@ -45,14 +56,14 @@ def main():
                     opts = {"max_wall_time_s": a.max_wall_time} if a.max_wall_time else {}
                     p = RunningProblem(model="lower26", speed_mps=v, backpack_kg=pk, height_m=h, options=opts)
                 except (GaitError, ValueError) as e:
-                    rows.append(f"| {v} | {pk} | {h} | rejected: {e} | | | | | | |")
+                    rows.append(f"| {v} | {pk} | {h} | rejected: {e} | | | | | | | | |")
                     continue
                 r = solve(p).data
                 s, c = r["solver"], r["checks"]
                 rows.append(f"| {v} | {pk} | {h} | {s['status']} | {s['iterations']} | "
                             f"{s['build_time_s'] + s['solve_time_s']:.1f} | {c['peak_vertical_grf_bw']:.2f} | "
                             f"{c['vertical_impulse_ratio']:.4f} | {_flight(s)} | "
-                            f"{c['max_flight_rotational_residual_bw_m_fine_grid']:.1e} |")
+                            f"{c['max_flight_rotational_residual_bw_m_fine_grid']:.1e} | {_knees(r)} |")
                 print(rows[-1], flush=True)
     with open(a.out, "a") as f:
         f.write("\n".join(rows) + "\n")
