@@ -158,9 +158,9 @@ def main(argv=None) -> int:
     s.add_argument("--stance-spring", dest="stance_spring_nm_per_rad_per_kg", type=float,
                    help="passive stance knee/ankle stiffness, N m/rad per kg of body mass")
     s.add_argument("--stance-spring-limit-knee-deg", dest="stance_spring_limit_knee_deg", type=float,
-                   help="strain limit of the stance knee spring, deg (experimental; default: linear)")
+                   help="strain limit of the stance knee spring, deg (default 18; SolverOptions: None for linear)")
     s.add_argument("--stance-spring-limit-ankle-deg", dest="stance_spring_limit_ankle_deg", type=float,
-                   help="strain limit of the stance ankle spring, deg (experimental; default: linear)")
+                   help="strain limit of the stance ankle spring, deg (default 15; SolverOptions: None for linear)")
     s.add_argument("--max-iter", dest="max_iter", type=int)
     s.add_argument("--max-wall-time-s", dest="max_wall_time_s", type=float)
     s.add_argument("--warm-start", dest="warm_start", help="an earlier result JSON to start from")

@@ -153,8 +153,8 @@ def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]
     its Ipopt multipliers start depends on how near that start is (``STAGE2_NEAR_BW_M``; reported in
     ``solver.stages[1]``).
 
-    With strain-limited stance springs and no warm start, the linear-spring problem is solved first
-    and the limited one from its gait (:func:`_solve_spring_continuation`).
+    With strain-limited stance springs (the default) and no warm start, a 25-iteration linear-spring
+    path comes first and the requested problem starts from its iterate (:func:`_solve_spring_continuation`).
     """
     o = problem.options
     limited = o.stance_spring_limit_knee_deg is not None or o.stance_spring_limit_ankle_deg is not None
