@@ -136,18 +136,12 @@ class Transcription:
         self._compiled, self._node_jac = None, {}
         # the node functions are built once, with the body's numbers as their last input (solver.params:
         # one compiled NLP code per model); the results' f_sup / f_fl have this subject's numbers bound
-        numeric = (self.sk, self.foot_r, self.foot_l, self.sole, self.weight)
         psk, P = parametric_skeleton(sk)
         self.theta, self.theta_value = P.vector, P.numeric
-        self.sk, self.foot_r, self.foot_l = psk, psk.feet["right"], psk.feet["left"]
-        self.sole = Sole(self.foot_r.ankle_height, self.foot_r.heel_x, self.foot_r.ball_x)
-        self.weight = psk.total_mass * 9.81
-        self._parametric = (self.sk, self.foot_r, self.foot_l, self.sole, self.weight)
-        try:
-            self._build_node_functions()
-            self._build_nlp_node_functions()
-        finally:
-            self.sk, self.foot_r, self.foot_l, self.sole, self.weight = numeric
+        pr = psk.feet["right"]
+        self._parametric = (psk, pr, psk.feet["left"], Sole(pr.ankle_height, pr.heel_x, pr.ball_x),
+                            psk.total_mass * 9.81)
+        self._with_parametric_body(lambda: (self._build_node_functions(), self._build_nlp_node_functions()))
         self.f_sup, self.f_fl = self._bind_body(self.f_sup), self._bind_body(self.f_fl)
 
     def _with_parametric_body(self, build):

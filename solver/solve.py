@@ -118,6 +118,38 @@ STAGE2_MAX_ITER = 250
 # iterations, converged or not.
 SPRING_PATH_MAX_ITER = 25
 
+# what ``solver.stages`` reports of each stage
+_STAGE_KEYS = ("status", "iterations", "objective", "max_constraint_violation", "build_time_s", "solve_time_s")
+
+
+def _stage(sol: "Solution", **extra) -> dict:
+    """One entry of ``solver.stages``: the stage's own solver numbers and ``extra``."""
+    sv = sol.data["solver"]
+    return {**{k: sv[k] for k in _STAGE_KEYS if k in sv}, **extra}
+
+
+def _spread_flight_nodes(o) -> int:
+    """The first stage's number of flight nodes with the rotational dynamics imposed."""
+    return max(2, o.n_ctrl_flight - 2)
+
+
+def _after(progress, n: int):
+    """``progress`` for a stage that follows ``n`` iterations: its iteration numbers continue the count."""
+    return lambda p: progress(replace(p, iteration=p.iteration + n + 1)) if progress else False
+
+
+def _chained(problem, out: "Solution", first: "Solution", second: "Solution", stages: list) -> "Solution":
+    """``out`` (one of the two stages' solutions) as the answer to ``problem``: its request, the
+    stages, and the iterations and times of both stages together."""
+    out.data["request"] = problem.model_dump(mode="json")
+    out.problem = problem
+    sv = out.data["solver"]
+    sv["stages"] = stages
+    sv["iterations"] = out.iterations = first.iterations + second.iterations
+    sv["build_time_s"] = out.build_time_s = first.build_time_s + second.build_time_s
+    sv["solve_time_s"] = out.solve_time_s = first.solve_time_s + second.solve_time_s
+    return out
+
 # How the second stage starts Ipopt from the first stage's optimum (primal only: stage 1's multipliers
 # made it slower, bench/RESULTS.md).  That optimum violates only the new rows, the flight rotational
 # dynamics between the spread nodes (BW m).  With Ipopt's default bound multipliers (all 1) the adaptive
@@ -184,16 +216,14 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
     every = o.flight_continuation and o.n_flight_dynamics_nodes is None
     p0 = problem.model_copy(update={"options": o.model_copy(update={
         "stance_spring_limit_knee_deg": None, "stance_spring_limit_ankle_deg": None,
-        "n_flight_dynamics_nodes": max(2, o.n_ctrl_flight - 2) if every else o.n_flight_dynamics_nodes,
+        "n_flight_dynamics_nodes": _spread_flight_nodes(o) if every else o.n_flight_dynamics_nodes,
         "max_iter": min(SPRING_PATH_MAX_ITER, o.max_iter)})})
     s0, tr0 = _solve_once(p0, progress, None, should_stop)
     s0.data["request"] = problem.model_dump(mode="json")
     s0.problem = problem
     if s0.status == "User_Requested_Stop" or "design" not in s0.data:
         return s0
-    keys = ("status", "iterations", "objective", "max_constraint_violation", "build_time_s", "solve_time_s")
-    stage1 = {k: s0.data["solver"][k] for k in keys}
-    stage1.update(n_flight_dynamics_nodes=p0.options.n_flight_dynamics_nodes, stance_spring_limits_deg=None)
+    stage1 = _stage(s0, n_flight_dynamics_nodes=p0.options.n_flight_dynamics_nodes, stance_spring_limits_deg=None)
     n0 = s0.iterations
     left = o.max_wall_time_s - (time.perf_counter() - t0)
     if left <= 1.0 or n0 >= o.max_iter:   # the budget is for both stages: the path's iterate is no answer
@@ -203,22 +233,10 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
         return s0
     p1 = problem.model_copy(update={"options": o.model_copy(update={"max_wall_time_s": left,
                                                                      "max_iter": o.max_iter - n0})})
-
-    def prog1(p):
-        return progress(replace(p, iteration=p.iteration + n0 + 1)) if progress else False
-
-    out = _solve_once(p1, prog1, s0.data, should_stop, reuse=tr0)[0]
-    out.data["request"] = problem.model_dump(mode="json")
-    out.problem = problem
-    sv = out.data["solver"]
-    stage2 = {k: sv[k] for k in keys if k in sv}
-    stage2.update(n_flight_dynamics_nodes=o.n_flight_dynamics_nodes,
-                  stance_spring_limits_deg=[o.stance_spring_limit_knee_deg, o.stance_spring_limit_ankle_deg])
-    sv["stages"] = [stage1, stage2]
-    sv["iterations"] = out.iterations = n0 + out.iterations
-    sv["build_time_s"] = out.build_time_s = s0.build_time_s + out.build_time_s
-    sv["solve_time_s"] = out.solve_time_s = s0.solve_time_s + out.solve_time_s
-    return out
+    s1 = _solve_once(p1, _after(progress, n0), s0.data, should_stop, reuse=tr0)[0]
+    stage2 = _stage(s1, n_flight_dynamics_nodes=o.n_flight_dynamics_nodes,
+                    stance_spring_limits_deg=[o.stance_spring_limit_knee_deg, o.stance_spring_limit_ankle_deg])
+    return _chained(problem, s1, s0, s1, [stage1, stage2])
 
 
 def _solve_flight_continuation(problem: RunningProblem, progress, warm_start, should_stop) -> Solution:
@@ -229,7 +247,7 @@ def _solve_flight_continuation(problem: RunningProblem, progress, warm_start, sh
         return _solve_once(problem, progress, warm_start, should_stop)[0]
     t0 = time.perf_counter()
     p1 = problem.model_copy(update={"options": o.model_copy(
-        update={"n_flight_dynamics_nodes": max(2, o.n_ctrl_flight - 2)})})
+        update={"n_flight_dynamics_nodes": _spread_flight_nodes(o)})})
     s1, tr1 = _solve_once(p1, progress, None, should_stop)
     s1.data["request"] = problem.model_dump(mode="json")
     s1.problem = problem
@@ -237,23 +255,14 @@ def _solve_flight_continuation(problem: RunningProblem, progress, warm_start, sh
         return s1
     left = o.max_wall_time_s - (time.perf_counter() - t0)
     n1 = s1.iterations
-    stage1 = {k: s1.data["solver"][k] for k in ("status", "iterations", "objective", "max_constraint_violation",
-                                                  "build_time_s", "solve_time_s")}
-    stage1["n_flight_dynamics_nodes"] = p1.options.n_flight_dynamics_nodes
+    stage1 = _stage(s1, n_flight_dynamics_nodes=p1.options.n_flight_dynamics_nodes)
     if left <= 1.0 or n1 >= o.max_iter:   # the budget (iterations, wall time) is for both stages
         s1.data["solver"]["stages"] = [stage1]
         return s1
-
-    def prog2(p):
-        return progress(replace(p, iteration=p.iteration + n1 + 1)) if progress else False
-
     p2 = problem.model_copy(update={"options": o.model_copy(update={"max_wall_time_s": left,
                                                                      "max_iter": min(o.max_iter - n1, STAGE2_MAX_ITER)})})
-    s2 = _solve_once(p2, prog2, s1.data, should_stop, second_stage=tr1)[0]
-    sv = s2.data["solver"]
-    stage2 = {k: sv[k] for k in stage1 if k in sv}
-    stage2["n_flight_dynamics_nodes"] = None
-    stage2.update(sv.pop("start", {}))
+    s2 = _solve_once(p2, _after(progress, n1), s1.data, should_stop, reuse=tr1, measure_start=True)[0]
+    stage2 = _stage(s2, n_flight_dynamics_nodes=None, **s2.data["solver"].pop("start", {}))
     fallback = not s2.success and s1.success and s2.status != "User_Requested_Stop"
     if fallback:
         # keep the converged spread-node gait, and say so: its flight moment residual between the nodes
@@ -263,24 +272,16 @@ def _solve_flight_continuation(problem: RunningProblem, progress, warm_start, sh
             f"flight dynamics hold at {stage1['n_flight_dynamics_nodes']} spread flight nodes, not at every "
             f"flight sample (~{kf}): the every-sample problem did not converge from this solution "
             f"({stage2['status']}); see checks.max_flight_rotational_residual_bw_m_fine_grid"]
-    out = s1 if fallback else s2
-    out.data["request"] = problem.model_dump(mode="json")
-    out.problem = problem
-    sv = out.data["solver"]
-    sv["stages"] = [stage1, stage2]
-    sv["iterations"] = out.iterations = n1 + s2.iterations
-    sv["build_time_s"] = out.build_time_s = s1.build_time_s + s2.build_time_s
-    sv["solve_time_s"] = out.solve_time_s = s1.solve_time_s + s2.solve_time_s
-    return out
+    return _chained(problem, s1 if fallback else s2, s1, s2, [stage1, stage2])
 
 
 def _solve_once(problem: RunningProblem, progress, warm_start, should_stop,
-                second_stage: Optional[Transcription] = None, reuse: Optional[Transcription] = None):
+                reuse: Optional[Transcription] = None, measure_start: bool = False):
     """One Ipopt solve of ``problem`` (see :func:`solve`): ``(Solution, Transcription or None)``.
 
-    ``second_stage``: the first stage's transcription, when this is the flight continuation's second
-    stage (its node functions are reused, and its start decides how Ipopt's multipliers start).
-    ``reuse``: an earlier stage's transcription whose node functions are reused (``for_problem``), nothing else.
+    ``reuse``: an earlier stage's transcription whose node functions are reused (``for_problem``).
+    ``measure_start``: the flight continuation's second stage, whose start decides how Ipopt's multipliers
+    start (``STAGE2_NEAR_BW_M``).
 
     ``progress`` is called at every Ipopt iteration; a truthy return stops Ipopt (``User_Requested_Stop``).
     ``should_stop`` (no arguments) is asked before each stage of the NLP build (transcription, derivative
@@ -296,8 +297,7 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop,
 
     if stopped():
         return _stopped_before_ipopt(problem, t0), None
-    base = second_stage if second_stage is not None else reuse
-    tr = Transcription(problem) if base is None else base.for_problem(problem)
+    tr = Transcription(problem) if reuse is None else reuse.for_problem(problem)
     if stopped():
         return _stopped_before_ipopt(problem, t0), None
     nlp, lbx, ubx, lbg, ubg, gnames, derivatives = tr.build()
@@ -312,7 +312,7 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop,
     if stopped():
         return _stopped_before_ipopt(problem, t0), None
     start = {}
-    if second_stage is not None:   # how near the start is decides how Ipopt's multipliers start (STAGE2_NEAR_BW_M)
+    if measure_start:   # how near the start is decides how Ipopt's multipliers start (STAGE2_NEAR_BW_M)
         g0 = np.array(derivatives["jac_g"](x0, [])[0]).ravel()
         v0 = float(np.max(_outside(g0, lbg, ubg), initial=0))
         near = v0 <= STAGE2_NEAR_BW_M
