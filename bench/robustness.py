@@ -24,18 +24,21 @@ from solver.solve import solve  # noqa: E402
 def _flight(s: dict) -> str:
     """Where the flight rotational dynamics hold: every sample, or (stage-1 fallback) spread nodes."""
     st = s.get("stages") or []
-    if s.get("warnings"):
+    if any(w.startswith("flight dynamics hold") for w in s.get("warnings") or []):
         return f"{st[0]['n_flight_dynamics_nodes']} spread nodes (stage 2: {st[-1]['status']})"
     return "every sample" if not st or st[-1].get("n_flight_dynamics_nodes") is None else "spread nodes"
 
 
-def _knees(r):
-    """Right knee over right support (min-max) and the left (swing) knee's peak over the step, deg."""
-    tr, names = r["trajectory"], r["model"]["dof_names"]
-    q = np.degrees(np.array(tr["q"]))
-    right = np.array(tr["contact"]["right"])
-    k = q[right, names.index("knee_angle_r")]
-    return f"{k.min():.1f}-{k.max():.1f} | {q[:, names.index('knee_angle_l')].max():.1f}"
+def _knees(c: dict) -> str:
+    """checks.knee_deg: the right knee over right support (min-max) | the swing knee's peak, deg."""
+    k = c["knee_deg"]
+    return f"{k['stance_min']:.1f}-{k['stance_max']:.1f} | {k['swing_max']:.1f}"
+
+
+def _bounds(c: dict) -> str:
+    """checks.dofs_at_bounds, one name per DOF (the stride is symmetric: the left side's names are dropped)."""
+    names = [b["dof"] for b in c["dofs_at_bounds"] if not b["dof"].endswith("_l")]
+    return ", ".join(dict.fromkeys(names)) or "none"
 
 
 def main():
@@ -47,8 +50,8 @@ def main():
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "ROBUSTNESS.md"))
     a = ap.parse_args()
     rows = ["", f"## {datetime.datetime.now().isoformat(timespec='minutes')}: `{' '.join(sys.argv)}`", "",
-            "| speed (m/s) | pack (kg) | height (m) | status | iterations | build+solve (s) | peak GRF (BW) | impulse ratio | flight dynamics | fine-grid flight moment (BW m) | stance knee (deg) | swing knee max (deg) |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+            "| speed (m/s) | pack (kg) | height (m) | status | iterations | build+solve (s) | peak GRF (BW) | impulse ratio | flight dynamics | fine-grid flight moment (BW m) | stance knee (deg) | swing knee max (deg) | on a bound |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for v in a.speeds:
         for pk in a.packs:
             for h in a.heights:
@@ -56,14 +59,14 @@ def main():
                     opts = {"max_wall_time_s": a.max_wall_time} if a.max_wall_time else {}
                     p = RunningProblem(model="lower26", speed_mps=v, backpack_kg=pk, height_m=h, options=opts)
                 except (GaitError, ValueError) as e:
-                    rows.append(f"| {v} | {pk} | {h} | rejected: {e} | | | | | | | | |")
+                    rows.append(f"| {v} | {pk} | {h} | rejected: {e} | | | | | | | | | |")
                     continue
                 r = solve(p).data
                 s, c = r["solver"], r["checks"]
                 rows.append(f"| {v} | {pk} | {h} | {s['status']} | {s['iterations']} | "
                             f"{s['build_time_s'] + s['solve_time_s']:.1f} | {c['peak_vertical_grf_bw']:.2f} | "
                             f"{c['vertical_impulse_ratio']:.4f} | {_flight(s)} | "
-                            f"{c['max_flight_rotational_residual_bw_m_fine_grid']:.1e} | {_knees(r)} |")
+                            f"{c['max_flight_rotational_residual_bw_m_fine_grid']:.1e} | {_knees(c)} | {_bounds(c)} |")
                 print(rows[-1], flush=True)
     with open(a.out, "a") as f:
         f.write("\n".join(rows) + "\n")

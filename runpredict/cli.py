@@ -85,6 +85,8 @@ def cmd_solve(a) -> int:
                       "peak_vertical_grf_bw": round(c["peak_vertical_grf_bw"], 3),
                       "vertical_impulse_ratio": round(c["vertical_impulse_ratio"], 5),
                       "peak_joint_torque_nm_per_kg": round(c["peak_joint_torque_nm_per_kg"], 2),
+                      "knee_deg": {k: round(v, 1) for k, v in c["knee_deg"].items()},
+                      "dofs_at_bounds": sorted({b["dof"] for b in c["dofs_at_bounds"]}),
                       "out": a.out}, indent=2))
     return EXIT_OK if sol.success else EXIT_NOT_CONVERGED
 

@@ -745,8 +745,11 @@ class Transcription:
         self.g_fl_cost = Fn("fl_cost", [tw, qj, qddj, *th_in], [ca.sumsqr(r)], ["tau", "qj", "qddj", *th_nm], ["cost"])
         self.r_fl_cost = Fn("fl_residual", [tw, qj, qddj, *th_in], [r])
 
-    def _bounds(self):
-        sk, nj = self.sk, self.nj
+    def q_bounds(self):
+        """``(lower, upper)`` of every DOF's q as this problem imposes them (rad, m): the skeleton's limits
+        (goniometry; the pelvis orientation's modelling bounds), the elbows narrowed to the running arm
+        posture in the paper's full-body case."""
+        sk = self.sk
         lo, hi = sk.lower(), sk.upper()
         if self._arm_swing:
             # the running arm posture (SolverOptions.running_elbow_flexion_deg)
@@ -754,6 +757,11 @@ class Transcription:
             for side in ("r", "l"):
                 i = sk.index(f"elbow_flex_{side}")
                 lo[i], hi[i] = max(lo[i], e_lo), min(hi[i], e_hi)
+        return lo, hi
+
+    def _bounds(self):
+        nj = self.nj
+        lo, hi = self.q_bounds()
         lbs = np.tile(np.append(lo[6:], ALPHA_BOUNDS[0])[:, None], (1, self.ns))
         ubs = np.tile(np.append(hi[6:], ALPHA_BOUNDS[1])[:, None], (1, self.ns))
         lbf = np.tile(lo[3:][:, None], (1, self.nf))

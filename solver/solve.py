@@ -191,8 +191,22 @@ def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]
     o = problem.options
     limited = o.stance_spring_limit_knee_deg is not None or o.stance_spring_limit_ankle_deg is not None
     if limited and warm_start is None and o.stance_spring_nm_per_rad_per_kg > 0:
-        return _solve_spring_continuation(problem, progress, should_stop)
-    return _solve_flight_continuation(problem, progress, warm_start, should_stop)
+        return _warn_gait(_solve_spring_continuation(problem, progress, should_stop))
+    return _warn_gait(_solve_flight_continuation(problem, progress, warm_start, should_stop))
+
+
+def _warn_gait(sol: Solution) -> Solution:
+    """A line in ``solver.warnings`` when the gait fails the issue's running test that ``checks.knee_deg``
+    measures: the knee flexed in stance and more in swing.  A stiff-legged swing (its peak below the
+    stance peak) is what the optimum does at some speeds and sizes (docs/gait-quality.md); the result says
+    so rather than passing it off as a runner's gait.  (Only for a converged gait: an unconverged iterate
+    is no gait to judge, and its status says so already.)"""
+    k = sol.data.get("checks", {}).get("knee_deg")
+    if sol.success and k and k["swing_max"] <= k["stance_max"]:
+        sol.data["solver"].setdefault("warnings", []).append(
+            f"stiff-legged swing: the swing knee flexes to {k['swing_max']:.0f} deg, no more than the stance "
+            f"knee ({k['stance_max']:.0f} deg); runners flex it more in swing (checks.knee_deg)")
+    return sol
 
 
 def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -> Solution:
@@ -532,8 +546,9 @@ def _cop_outside_band(g, fy_bw) -> float:
 
 
 def _checks(tr, X, traj, at_samples) -> dict:
-    """Physics audit on a grid 10x finer than the nodes: impulse, flight dynamics, CoP band, slip;
-    ``at_samples``: the support node outputs at the reported support samples (from :func:`_result`)."""
+    """Physics audit on a grid 10x finer than the nodes: impulse, flight dynamics, CoP band, slip; and the
+    gait's knee ranges and the DOFs on their bounds, from the samples; ``at_samples``: the support node
+    outputs at the reported support samples (from :func:`_result`)."""
     gr = tr.grid
     W = tr.weight
     t_sup = np.linspace(0, gr.t_s, 10 * len(gr.t_sup))
@@ -555,6 +570,7 @@ def _checks(tr, X, traj, at_samples) -> dict:
     on = ruled(gr.t[gr.sample_in_support])
     cop_out_samples = _cop_outside_band(at_samples["g_contact"][:, on], at_samples["grf"][1, on] / W)
     rot = np.array(fl["rot_residual"])
+    q = np.array(traj["q"])
     hs = np.array(sup["heights"])
     hf = np.array(fl["heights"])[:, 1:]
     tau = np.array(traj["tau"])
@@ -573,4 +589,36 @@ def _checks(tr, X, traj, at_samples) -> dict:
         "min_clearance_m_fine_grid": float(min(hs.min(), hf.min() if hf.size else 0.0)),
         "peak_joint_torque_nm_per_kg": float(np.abs(tau).max() / m),
         "fine_grid_factor": 10,
+        "knee_deg": _knee_ranges(tr.sk, q, np.array(traj["contact"]["right"], bool)),
+        "dofs_at_bounds": _at_bounds(tr, q),
     }
+
+
+def _knee_ranges(sk, q, right_support) -> dict:
+    """The knee through the stride (deg), from the step's samples ``q``: the right knee over right support
+    (the stance range) and the left knee's peak over the step, which is the swing's (the left leg swings
+    through the whole step and lands at its end; by symmetry it is the right knee's swing)."""
+    kr = np.degrees(q[right_support, sk.index("knee_angle_r")])
+    return {"stance_min": float(kr.min()), "stance_max": float(kr.max()),
+            "swing_max": float(np.degrees(q[:, sk.index("knee_angle_l")].max()))}
+
+
+AT_BOUND_TOL_DEG = 0.5
+
+
+def _at_bounds(tr, q) -> list:
+    """The rotational DOFs that reach a bound the problem imposes (:meth:`Transcription.q_bounds`; within
+    ``AT_BOUND_TOL_DEG``) anywhere in the stride (the step and its mirror), with the share of the stride's
+    samples there: where the optimum leans on a joint limit or on the pelvis orientation's modelling
+    bounds, the bound, not the cost alone, shapes the gait."""
+    sk = tr.sk
+    lo, hi = tr.q_bounds()
+    qq = np.vstack([q, q[1:, sk.mirror_index] * sk.mirror_sign])
+    tol = math.radians(AT_BOUND_TOL_DEG)
+    out = []
+    for i in range(3, sk.nq):
+        for side, b, near in (("lower", lo[i], qq[:, i] <= lo[i] + tol), ("upper", hi[i], qq[:, i] >= hi[i] - tol)):
+            if near.any():
+                out.append({"dof": sk.dof_names[i], "bound": side, "limit_deg": round(float(np.degrees(b)), 6),
+                            "fraction_of_stride": float(near.mean())})
+    return out

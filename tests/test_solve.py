@@ -40,6 +40,61 @@ def test_truncated_solve_is_a_marked_result(short_run):
 
 
 @pytest.mark.slow
+def test_gait_audit_reads_the_stride(short_run):
+    """checks.knee_deg and checks.dofs_at_bounds, recomputed from the result's stride (two steps, the
+    second the mirror of the first, built by another route) and the model's joint limits."""
+    _, sol, _ = short_run
+    d = sol.to_dict()
+    s, m, c = d["stride"], d["model"], d["checks"]
+    q = np.degrees(np.array(s["q"]))
+    names = m["dof_names"]
+    n1 = len(d["trajectory"]["time_s"])
+    stance = np.array(s["contact"]["right"][:n1])
+    kr = q[:, names.index("knee_angle_r")]
+    assert c["knee_deg"]["stance_min"] == pytest.approx(kr[:n1][stance].min(), abs=1e-9)
+    assert c["knee_deg"]["stance_max"] == pytest.approx(kr[:n1][stance].max(), abs=1e-9)
+    # the second step is the right leg's swing (it lands at the stride's end)
+    assert c["knee_deg"]["swing_max"] == pytest.approx(kr[n1 - 1:].max(), abs=1e-9)
+    listed = {(b["dof"], b["bound"]): b for b in c["dofs_at_bounds"]}
+    for i, nm in enumerate(names[3:], start=3):
+        lo, hi = np.degrees(m["joint_limits_rad"][nm])
+        for side, near in (("lower", q[:, i] <= lo + 0.5), ("upper", q[:, i] >= hi - 0.5)):
+            if near.any():
+                b = listed.pop((nm, side))
+                assert b["fraction_of_stride"] == pytest.approx(near.mean())
+                assert b["limit_deg"] == pytest.approx(lo if side == "lower" else hi, abs=1e-6)
+    assert not listed, listed
+
+
+def test_gait_audit_finds_a_bound_and_warns_of_a_stiff_swing():
+    """_at_bounds on a made-up stride that sits on the pelvis list's bound for known samples (and whose
+    mirror sits on the other one); _warn_gait's line when the swing knee flexes less than the stance knee."""
+    from solver.ocp import Transcription
+    from solver.solve import Solution, _at_bounds, _warn_gait
+    p = RunningProblem.preset("paper-normal")
+    tr = Transcription(p)
+    lo, hi = tr.q_bounds()
+    i = tr.sk.index("pelvis_list")
+    q = np.tile((lo + hi) / 2, (51, 1))     # every DOF mid-range (left and right limits are alike) ...
+    q[10:20, i] = hi[i]                     # ... but 10 of the stride's 101 samples at +20 deg list
+    q[30, i] = hi[i] - np.radians(1.0)      # and one 1 deg short of it (not on it)
+    at = _at_bounds(tr, q)
+    assert [(b["dof"], b["bound"]) for b in at] == [("pelvis_list", "lower"), ("pelvis_list", "upper")]
+    assert all(b["fraction_of_stride"] == pytest.approx(10 / 101) for b in at)
+    assert at[1]["limit_deg"] == pytest.approx(20.0)
+
+    def sol(stance, swing):
+        return Solution(p, True, "Solve_Succeeded", 1, 0.0, 0.0, 0.0, 0.0, {
+            "solver": {}, "checks": {"knee_deg": {"stance_min": 20.0, "stance_max": stance, "swing_max": swing}}})
+    w = _warn_gait(sol(45.0, 40.0)).data["solver"]["warnings"]
+    assert len(w) == 1 and w[0].startswith("stiff-legged swing: the swing knee flexes to 40 deg")
+    assert "warnings" not in _warn_gait(sol(45.0, 70.0)).data["solver"]
+    failed = sol(45.0, 40.0)
+    failed.success = False      # an unconverged iterate is no gait to judge
+    assert "warnings" not in _warn_gait(failed).data["solver"]
+
+
+@pytest.mark.slow
 def test_trajectory_layout(short_run):
     p, sol, _ = short_run
     d = sol.to_dict()

@@ -102,3 +102,21 @@ def test_the_cop_leaving_its_band_between_nodes_is_shown_with_the_inputs():
     assert "**CoP**: up to 1.7 cm outside its +-2 cm band" in text
     assert "**CoP**" not in inputs_markdown(job, {**base, "checks": {"max_cop_outside_band_m_samples": 0.0}})
     assert "**CoP**" not in inputs_markdown(job, {**base, "checks": {}})   # results stored before the check
+
+
+def test_the_knee_and_the_dofs_on_a_bound_are_shown_with_the_inputs():
+    """The gait audit of the result's checks (knee ranges, DOFs on a bound) is on the page: a user who
+    watches a stiff swing or a pelvis held by its bound reads why next to it."""
+    from types import SimpleNamespace
+
+    from web.playback.session import inputs_markdown
+    job = SimpleNamespace(id="j", preset="paper-normal", request={"model": "lower26"}, solve_seconds=None)
+    base = {"gait": {}, "solver": {"status": "Solve_Succeeded"}}
+    checks = {"knee_deg": {"stance_min": 19.8, "stance_max": 51.1, "swing_max": 68.4},
+              "dofs_at_bounds": [{"dof": "pelvis_list", "bound": "upper", "limit_deg": 20.0,
+                                  "fraction_of_stride": 0.178}]}
+    text = inputs_markdown(job, {**base, "checks": checks})
+    assert "**Knee**: 20-51 deg in stance, 68 deg peak in swing" in text
+    assert "**On a bound**: pelvis_list +20 deg (18 % of the stride)" in text
+    old = inputs_markdown(job, {**base, "checks": {"peak_vertical_grf_bw": 2.0}})   # stored before the audit
+    assert "**Knee**" not in old and "**On a bound**" not in old

@@ -73,6 +73,15 @@ def inputs_markdown(job: JobView, result: Optional[dict]) -> str:
         if c:
             lines.append(f"**Checks**: vertical impulse ratio {c.get('vertical_impulse_ratio', float('nan')):.3f}, "
                          f"peak vertical GRF {c.get('peak_vertical_grf_bw', float('nan')):.2f} BW")
+            k = c.get("knee_deg")
+            if k:   # results stored before these checks have neither
+                lines.append(f"**Knee**: {k['stance_min']:.0f}-{k['stance_max']:.0f} deg in stance, "
+                             f"{k['swing_max']:.0f} deg peak in swing")
+            at = c.get("dofs_at_bounds")
+            if at:
+                lines.append("**On a bound**: " + ", ".join(
+                    f"{b['dof']} {b['limit_deg']:+.0f} deg ({100 * b['fraction_of_stride']:.0f} % of the stride)"
+                    for b in at))
             out = c.get("max_cop_outside_band_m_samples")
             if out is not None and out > 1e-3:
                 # the CoP trace drawn here can leave its band between the support nodes (solver.solve._checks)
