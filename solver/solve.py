@@ -118,6 +118,15 @@ STAGE2_MAX_ITER = 250
 # iterations, converged or not.
 SPRING_PATH_MAX_ITER = 25
 
+# Ipopt's dual step in both stages of the spring continuation: the step length that minimizes the dual
+# infeasibility (``alpha_for_y`` "min-dual-infeas") instead of the primal step length.  Measured
+# 2026-12-19 night on the two lower-body presets and the 16-case robustness grid (18 cold solves,
+# iterations counted, bench/RESULTS.md): 2021 -> 1587 iterations in all, every case converged, the
+# optima's costs -2.5 % (geometric mean; 7 lower, 7 higher, by -33 ... +7 %), and 17 of 18 swing knees
+# flexed beyond the stance peak (15 before; 2 m/s 20 kg 1.60 m went from 16 to 74 deg at a third less
+# cost).  Only in the second stage: 1814 iterations.
+SPRING_ALPHA_FOR_Y = "min-dual-infeas"
+
 # what ``solver.stages`` reports of each stage
 _STAGE_KEYS = ("status", "iterations", "objective", "max_constraint_violation", "build_time_s", "solve_time_s")
 
@@ -222,8 +231,9 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
     converged to a stiff-legged swing (knee 21 deg) at 0.0081; started from linear-spring iterates, to a
     flexed swing (59-63 deg) at 0.0045-0.0047.  Stopping the linear path after 25 iterations instead of
     solving it (two stages, 43-87 iterations) reached the same optima or better, in fewer iterations in
-    all: paper-normal 25 + 32, paper-backpack 25 + 60.  ``solver.stages`` reports both stages
-    (``stance_spring_limits_deg``: None for the linear path).  The result is always the requested
+    all: paper-normal 25 + 32, paper-backpack 25 + 60 (with Ipopt's default dual step; both stages now
+    take the dual step of ``SPRING_ALPHA_FOR_Y``: 25 + 39 and 25 + 55).  ``solver.stages`` reports both
+    stages (``stance_spring_limits_deg``: None for the linear path; ``alpha_for_y``).  The result is always the requested
     problem's, converged or not: never the linear path's iterate in its place."""
     o = problem.options
     t0 = time.perf_counter()
@@ -232,12 +242,14 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
         "stance_spring_limit_knee_deg": None, "stance_spring_limit_ankle_deg": None,
         "n_flight_dynamics_nodes": _spread_flight_nodes(o) if every else o.n_flight_dynamics_nodes,
         "max_iter": min(SPRING_PATH_MAX_ITER, o.max_iter)})})
-    s0, tr0 = _solve_once(p0, progress, None, should_stop)
+    ipopt = {"ipopt.alpha_for_y": SPRING_ALPHA_FOR_Y}
+    s0, tr0 = _solve_once(p0, progress, None, should_stop, ipopt=ipopt)
     s0.data["request"] = problem.model_dump(mode="json")
     s0.problem = problem
     if s0.status == "User_Requested_Stop" or "design" not in s0.data:
         return s0
-    stage1 = _stage(s0, n_flight_dynamics_nodes=p0.options.n_flight_dynamics_nodes, stance_spring_limits_deg=None)
+    stage1 = _stage(s0, n_flight_dynamics_nodes=p0.options.n_flight_dynamics_nodes, stance_spring_limits_deg=None,
+                    alpha_for_y=SPRING_ALPHA_FOR_Y)
     n0 = s0.iterations
     left = o.max_wall_time_s - (time.perf_counter() - t0)
     if left <= 1.0 or n0 >= o.max_iter:   # the budget is for both stages: the path's iterate is no answer
@@ -247,9 +259,10 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
         return s0
     p1 = problem.model_copy(update={"options": o.model_copy(update={"max_wall_time_s": left,
                                                                      "max_iter": o.max_iter - n0})})
-    s1 = _solve_once(p1, _after(progress, n0), s0.data, should_stop, reuse=tr0)[0]
+    s1 = _solve_once(p1, _after(progress, n0), s0.data, should_stop, reuse=tr0, ipopt=ipopt)[0]
     stage2 = _stage(s1, n_flight_dynamics_nodes=o.n_flight_dynamics_nodes,
-                    stance_spring_limits_deg=[o.stance_spring_limit_knee_deg, o.stance_spring_limit_ankle_deg])
+                    stance_spring_limits_deg=[o.stance_spring_limit_knee_deg, o.stance_spring_limit_ankle_deg],
+                    alpha_for_y=SPRING_ALPHA_FOR_Y)
     return _chained(problem, s1, s0, s1, [stage1, stage2])
 
 
@@ -290,12 +303,12 @@ def _solve_flight_continuation(problem: RunningProblem, progress, warm_start, sh
 
 
 def _solve_once(problem: RunningProblem, progress, warm_start, should_stop,
-                reuse: Optional[Transcription] = None, measure_start: bool = False):
+                reuse: Optional[Transcription] = None, measure_start: bool = False, ipopt: Optional[dict] = None):
     """One Ipopt solve of ``problem`` (see :func:`solve`): ``(Solution, Transcription or None)``.
 
     ``reuse``: an earlier stage's transcription whose node functions are reused (``for_problem``).
     ``measure_start``: the flight continuation's second stage, whose start decides how Ipopt's multipliers
-    start (``STAGE2_NEAR_BW_M``).
+    start (``STAGE2_NEAR_BW_M``).  ``ipopt``: Ipopt options of this stage on top of the common ones.
 
     ``progress`` is called at every Ipopt iteration; a truthy return stops Ipopt (``User_Requested_Stop``).
     ``should_stop`` (no arguments) is asked before each stage of the NLP build (transcription, derivative
@@ -350,6 +363,7 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop,
             "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6,
             "ipopt.mu_strategy": "adaptive", "ipopt.obj_scaling_factor": o.objective_scale,
             "ipopt.hessian_approximation": "limited-memory" if o.hessian == "limited-memory" else "exact"}
+    opts.update(ipopt or {})
     if start:
         opts["ipopt.mu_init"] = start["mu_init"]
         opts["ipopt.bound_mult_init_method"] = start["bound_mult_init_method"]
