@@ -1,13 +1,22 @@
-"""Shared helpers for the model / dynamics / B-spline tests.
+"""Shared helpers for the model / dynamics / B-spline tests, and results shared by the tests that solve.
 
 Skeletons and compiled CasADi functions are cached per (model, sex, backpack) because building the
-``full55`` inverse dynamics symbolically is the expensive part of these tests.
+``full55`` inverse dynamics symbolically is the expensive part of these tests.  Real solves that several
+modules need (the short, unconverged solves of the export and playback tests; paper-normal with linear
+stance springs) are solved once per session (:func:`short_solve`, :func:`linear_spring_solve`).
 """
 from __future__ import annotations
 
+import atexit
 import functools
+import hashlib
+import json
 import os
+import shutil
+import sys
 import tempfile
+from pathlib import Path
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -21,6 +30,57 @@ from solver.urdf import to_urdf
 # (solver.compiled); tests/test_compiled.py compiles into its own directory
 os.environ["RUNPREDICT_CACHE_DIR"] = tempfile.mkdtemp(prefix="runpredict-test-cache-")
 os.environ["RUNPREDICT_PRECOMPILE"] = ""   # services started by tests compile nothing unless a test asks
+
+
+# The node derivatives' C code is a function of the model only (solver.compiled: equal keys, identical code),
+# and three tests compile lower26's (tests/test_compiled.py, and a service and a Dask worker machine in
+# tests/service/test_precompile.py), ~2 minutes of gcc each.  So ``gcc`` on the PATH of this process and of
+# every process the tests start is a wrapper that keeps, for this session only, gcc's output per
+# (arguments, source bytes): the first compilation of a source runs gcc, an identical one gets the same
+# bytes back.  Everything else (code generation, the lock, the check against the virtual machine,
+# loading) runs as without it.  RUNPREDICT_TEST_GCC_CACHE=0 runs gcc every time.
+_GCC_WRAPPER = """#!{python} -S
+import hashlib, os, shutil, subprocess, sys
+REAL, CACHE = {real!r}, {cache!r}
+args = sys.argv[1:]
+srcs = [a for a in args if a.endswith(".c")]
+if len(srcs) != 1 or args.count("-o") != 1 or args.index("-o") == len(args) - 1:
+    os.execv(REAL, [REAL, *args])
+src, out = srcs[0], args[args.index("-o") + 1]
+h = hashlib.sha256()
+for a in args:
+    h.update((a if a not in (src, out) else "<path>").encode() + b"\\0")
+with open(src, "rb") as f:
+    h.update(f.read())
+hit = os.path.join(CACHE, h.hexdigest())
+if os.path.exists(hit):
+    shutil.copy(hit, out)
+    sys.exit(0)
+rc = subprocess.run([REAL, *args]).returncode
+if rc == 0:
+    tmp = f"{{hit}}.{{os.getpid()}}"
+    shutil.copy(out, tmp)
+    os.replace(tmp, hit)
+sys.exit(rc)
+"""
+
+
+def _install_gcc_cache() -> None:
+    real = shutil.which("gcc")
+    if os.environ.get("RUNPREDICT_TEST_GCC_CACHE", "1") == "0" or real is None:
+        return
+    root = Path(tempfile.mkdtemp(prefix="runpredict-test-gcc-"))
+    atexit.register(shutil.rmtree, root, ignore_errors=True)
+    (root / "out").mkdir()
+    (root / "bin").mkdir()
+    wrapper = root / "bin" / "gcc"
+    wrapper.write_text(_GCC_WRAPPER.format(python=sys.executable, real=real,
+                                           cache=str(root / "out")))
+    wrapper.chmod(0o755)
+    os.environ["PATH"] = str(root / "bin") + os.pathsep + os.environ.get("PATH", "")
+
+
+_install_gcc_cache()
 
 S_MIRROR = np.diag([1.0, 1.0, -1.0])  # reflection across the sagittal (x-y) plane
 
@@ -135,3 +195,62 @@ def neutral_q(sk, pelvis_ty=1.0):
 @pytest.fixture
 def rng():
     return np.random.default_rng(20240607)
+
+
+# ---------------------------------------------------------------------------------------------- shared solves
+# The options of the export and playback tests' results: real solves, deliberately short (3 L-BFGS
+# iterations, unconverged), whose support samples still obey the URDF's equations of motion exactly
+SHORT_OPTIONS = {"max_iter": 3, "hessian": "limited-memory"}
+
+
+@pytest.fixture(scope="session")
+def short_solve():
+    """preset name -> the result of ``solve`` on the preset with :data:`SHORT_OPTIONS` (~5-80 s each), solved
+    once per session for every module that asks; each call returns a fresh copy (the JSON round trip a
+    stored result makes), so no test sees another's changes."""
+    from solver.problem import RunningProblem
+    from solver.solve import solve
+    texts = {}
+
+    def get(name: str) -> dict:
+        if name not in texts:
+            texts[name] = json.dumps(solve(RunningProblem.preset(name, options=SHORT_OPTIONS)).to_dict())
+        return json.loads(texts[name])
+    return get
+
+
+@pytest.fixture(scope="session")
+def linear_spring_solve():
+    """preset name -> ``(Solution, progress reports)`` of the preset with its default options but linear
+    stance springs (``stance_spring_limit_knee_deg`` and ``_ankle_deg`` None: the flight continuation
+    alone), solved once per session; the progress callback only records (it never stops the solve).
+    The Solution is shared: read it, do not change it."""
+    from solver.problem import RunningProblem
+    from solver.solve import solve
+    solved = {}
+
+    def get(name: str):
+        if name not in solved:
+            p = RunningProblem.preset(name)
+            p = p.model_copy(update={"options": p.options.model_copy(
+                update={"stance_spring_limit_knee_deg": None, "stance_spring_limit_ankle_deg": None})})
+            seen = []
+            sol = solve(p, progress=lambda pr: seen.append(pr) and False)
+            solved[name] = (sol, seen)
+        return solved[name]
+    return get
+
+
+class KneeRange(NamedTuple):
+    """Of a result, deg: the right (stance) knee's least and greatest flexion over the right foot's
+    contact samples, and the left (swing) knee's greatest flexion over the step."""
+    stance_min: float
+    stance_max: float
+    swing_max: float
+
+
+def knee_range(result: dict) -> KneeRange:
+    tr, names = result["trajectory"], result["model"]["dof_names"]
+    q = np.degrees(np.array(tr["q"]))
+    stance = q[np.array(tr["contact"]["right"]), names.index("knee_angle_r")]
+    return KneeRange(float(stance.min()), float(stance.max()), float(q[:, names.index("knee_angle_l")].max()))

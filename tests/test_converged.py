@@ -8,7 +8,7 @@ import pytest
 
 from solver.problem import RunningProblem
 from solver.solve import SPRING_PATH_MAX_ITER, solve
-from conftest import result_generalized_forces
+from conftest import knee_range, result_generalized_forces
 
 
 @functools.lru_cache(maxsize=None)
@@ -52,11 +52,9 @@ def test_gait_is_running(solved):
     assert flight.sum() >= 5 and not np.any(right & left)
     assert 1.5 <= c["peak_vertical_grf_bw"] <= 3.0
     assert c["peak_joint_torque_nm_per_kg"] < 5.0
-    names = d["model"]["dof_names"]
-    knee = np.degrees(np.array(tr["q"])[:, names.index("knee_angle_r")])
-    knee_l = np.degrees(np.array(tr["q"])[:, names.index("knee_angle_l")])
-    assert knee[right].min() > 10                   # flexed throughout stance
-    assert knee_l.max() > knee[right].max()          # the swing knee flexes more than the stance knee
+    knee = knee_range(d)
+    assert knee.stance_min > 10                     # flexed throughout stance
+    assert knee.swing_max > knee.stance_max         # the swing knee flexes more than the stance knee
     grf = np.array(tr["grf_n"]["right"])[:, 1] / (9.81 * d["model"]["total_mass_kg"])
     assert grf[right].min() > -1e-6                 # the ground only pushes
 
@@ -105,14 +103,9 @@ def test_flight_samples_obey_the_urdf_equations_of_motion(solved):
 def test_knee_angles_in_the_published_human_range(preset):
     """Running at ~2 m/s (Novacheck 1998): stance knee peak flexion about 40-45 deg, swing knee peak
     clearly above it (80-90 deg)."""
-    d = _solved(preset)[1]
-    tr = d["trajectory"]
-    right = np.array(tr["contact"]["right"])
-    names = d["model"]["dof_names"]
-    knee = np.degrees(np.array(tr["q"])[:, names.index("knee_angle_r")])
-    knee_l = np.degrees(np.array(tr["q"])[:, names.index("knee_angle_l")])
-    assert knee[right].max() <= 50
-    assert knee_l.max() >= knee[right].max() + 15
+    knee = knee_range(_solved(preset)[1])
+    assert knee.stance_max <= 50
+    assert knee.swing_max >= knee.stance_max + 15
 
 
 @pytest.mark.slow
@@ -134,16 +127,9 @@ def test_contact_rules_at_every_support_sample_keep_the_reported_cop_in_its_band
     assert c["max_cop_outside_band_m_fine_grid"] < default["max_cop_outside_band_m_fine_grid"]
 
 
-@functools.lru_cache(maxsize=None)
-def _solved_linear(preset):
-    p = RunningProblem.preset(preset)
-    opts = p.options.model_copy(update={"stance_spring_limit_knee_deg": None, "stance_spring_limit_ankle_deg": None})
-    return solve(p.model_copy(update={"options": opts})).to_dict()
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("preset", ["paper-normal", "paper-backpack"])
-def test_strain_limited_stance_springs_uncrouch_the_stance_knee_and_keep_the_swing(preset):
+def test_strain_limited_stance_springs_uncrouch_the_stance_knee_and_keep_the_swing(preset, linear_spring_solve):
     """The stance springs' strain limits (default knee 18 deg, ankle 15 deg; docs/gait-quality.md): the
     requested problem is solved from a short linear-spring path and reported as such; the free spring
     can no longer carry the whole extensor moment, so the stance knee is far less crouched than with
@@ -158,17 +144,10 @@ def test_strain_limited_stance_springs_uncrouch_the_stance_knee_and_keep_the_swi
     assert st[1]["n_flight_dynamics_nodes"] is None       # the requested problem: flight dynamics at every sample
     assert sv["objective"] == st[-1]["objective"] and sv["iterations"] == sum(s["iterations"] for s in st)
 
-    def knees(r):
-        tr, names = r["trajectory"], r["model"]["dof_names"]
-        right = np.array(tr["contact"]["right"])
-        q = np.degrees(np.array(tr["q"]))
-        return q[right, names.index("knee_angle_r")], q[:, names.index("knee_angle_l")]
-
-    stance, swing = knees(d)
-    lin = _solved_linear(preset)
+    knee = knee_range(d)
+    lin = linear_spring_solve(preset)[0].to_dict()   # the same preset, linear springs (shared with test_solve)
     assert lin["solver"]["status"] == "Solve_Succeeded"
-    stance_lin, _ = knees(lin)
-    assert stance.min() > 10 and swing.max() >= stance.max() + 15
+    assert knee.stance_min > 10 and knee.swing_max >= knee.stance_max + 15
     # within 7 deg of the published peak, and at least 8 deg below the linear springs' crouch
-    assert stance.max() <= 52 and stance.max() <= stance_lin.max() - 8
+    assert knee.stance_max <= 52 and knee.stance_max <= knee_range(lin).stance_max - 8
     assert 1.5 <= d["checks"]["peak_vertical_grf_bw"] <= 3.0

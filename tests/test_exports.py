@@ -41,18 +41,15 @@ TRANSLATIONS = {"pelvis_tx", "pelvis_ty", "pelvis_tz"}
 
 
 @pytest.fixture(scope="session")
-def solved(tmp_path_factory):
-    """name -> (path of the result JSON, result dict); each preset solved once per session (~5-15 s)."""
-    from solver.problem import RunningProblem
-    from solver.solve import solve
-
+def solved(tmp_path_factory, short_solve):
+    """name -> (path of the result JSON, result dict); each preset solved once per session (~5-80 s;
+    conftest's ``short_solve``, which the playback tests share)."""
     cache, root = {}, tmp_path_factory.mktemp("results")
 
     def get(name):
         if name not in cache:
-            p = RunningProblem.preset(name, options={"max_iter": 3, "hessian": "limited-memory"})
             path = root / f"{name}.json"
-            path.write_text(json.dumps(solve(p).to_dict()))
+            path.write_text(json.dumps(short_solve(name)))
             cache[name] = (path, json.loads(path.read_text()))
         return cache[name]
     return get

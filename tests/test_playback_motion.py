@@ -2,8 +2,6 @@
 playback draws at a time follows the result's own arrays."""
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
@@ -11,11 +9,8 @@ from web.playback.motion import BW_ARROW_M, G, SIDES, Motion
 
 
 @pytest.fixture(scope="module")
-def result():
-    from solver.problem import RunningProblem
-    from solver.solve import solve
-    p = RunningProblem.preset("paper-normal", options={"max_iter": 3, "hessian": "limited-memory"})
-    return json.loads(json.dumps(solve(p).to_dict()))
+def result(short_solve):
+    return short_solve("paper-normal")   # solved once per session (conftest), a copy of its JSON
 
 
 def sample_times(m: Motion, k: int = 0):

@@ -2,8 +2,6 @@
 of the chosen joints, and which dropdown entry names a set of joints."""
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
@@ -12,11 +10,8 @@ from web.playback.motion import Motion
 
 
 @pytest.fixture(scope="module")
-def motion():
-    from solver.problem import RunningProblem
-    from solver.solve import solve
-    p = RunningProblem.preset("paper-normal", options={"max_iter": 3, "hessian": "limited-memory"})
-    return Motion(json.loads(json.dumps(solve(p).to_dict())), n_strides=3)
+def motion(short_solve):
+    return Motion(short_solve("paper-normal"), n_strides=3)   # solved once per session (conftest)
 
 
 def test_several_joints_each_get_their_curve_and_the_cursor_is_at_the_percent(motion):

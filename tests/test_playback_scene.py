@@ -7,8 +7,6 @@ trailed its backpack.  So: everything of the runner moves by poses, and the pose
 forward kinematics at that time."""
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 from viser import _messages
@@ -19,11 +17,8 @@ from web.playback.server import quiet_viser_server
 
 
 @pytest.fixture(scope="module")
-def result():
-    from solver.problem import RunningProblem
-    from solver.solve import solve
-    p = RunningProblem.preset("paper-backpack", options={"max_iter": 3, "hessian": "limited-memory"})
-    return json.loads(json.dumps(solve(p).to_dict()))
+def result(short_solve):
+    return short_solve("paper-backpack")   # solved once per session (conftest), a copy of its JSON
 
 
 @pytest.fixture

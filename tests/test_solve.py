@@ -142,16 +142,14 @@ def test_cancel_from_the_callback():
 
 
 @pytest.mark.slow
-def test_second_stage_start_is_measured_where_ipopt_starts():
+def test_second_stage_start_is_measured_where_ipopt_starts(linear_spring_solve):
     """The flight continuation's second stage chooses how Ipopt's multipliers start from how far the
     first stage's optimum is from the every-sample problem (``solver.solve.STAGE2_NEAR_BW_M``).  That
     distance, computed from the NLP's constraints before Ipopt runs, is the primal infeasibility Ipopt
     itself reports at the stage's iteration 0; and paper-normal's start (a 2 m/s flight) is a near one."""
-    seen = []
-    p = RunningProblem.preset("paper-normal")
-    p = p.model_copy(update={"options": p.options.model_copy(   # linear springs: the flight continuation alone
-        update={"stance_spring_limit_knee_deg": None, "stance_spring_limit_ankle_deg": None})})
-    sol = solve(p, progress=lambda pr: seen.append(pr) and False)
+    # linear springs: the flight continuation alone (solved once per session, with every progress report;
+    # tests/test_converged.py compares the strain-limited springs with the same solve)
+    sol, seen = linear_spring_solve("paper-normal")
     assert sol.status == "Solve_Succeeded", sol.status
     st1, st2 = sol.data["solver"]["stages"]
     first = [pr for pr in seen if pr.iteration == st1["iterations"] + 1]
