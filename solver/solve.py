@@ -205,16 +205,36 @@ def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]
 
 
 def _warn_gait(sol: Solution) -> Solution:
-    """A line in ``solver.warnings`` when the gait fails the issue's running test that ``checks.knee_deg``
-    measures: the knee flexed in stance and more in swing.  A stiff-legged swing (its peak below the
-    stance peak) is what the optimum does at some speeds and sizes (docs/gait-quality.md); the result says
-    so rather than passing it off as a runner's gait.  (Only for a converged gait: an unconverged iterate
-    is no gait to judge, and its status says so already.)"""
-    k = sol.data.get("checks", {}).get("knee_deg")
-    if sol.success and k and k["swing_max"] <= k["stance_max"]:
-        sol.data["solver"].setdefault("warnings", []).append(
-            f"stiff-legged swing: the swing knee flexes to {k['swing_max']:.0f} deg, no more than the stance "
-            f"knee ({k['stance_max']:.0f} deg); runners flex it more in swing (checks.knee_deg)")
+    """Lines in ``solver.warnings`` when a converged gait fails a test a biomechanist would apply to it
+    (only for a converged gait: an unconverged iterate is no gait to judge, and its status says so already).
+
+    * The issue's running test that ``checks.knee_deg`` measures: the knee flexed in stance and more in
+      swing.  A stiff-legged swing (its peak below the stance peak) is what the optimum does at some speeds
+      and sizes (docs/gait-quality.md); the result says so rather than passing it off as a runner's gait.
+    * The CoP more than ``COP_WARN_M`` outside its band around the rolling contact line at a reported
+      sample (``checks.max_cop_outside_band_m_samples``).  The contact rules hold at the support nodes;
+      between them the optimum moves the CoP towards the ankle, behind the ball, where the sole is off the
+      ground (measured 2026-12-20 on paper-normal: up to 6.5 cm behind the ball with the heel 3 cm up), a
+      ground force no foot can apply, which saves about a tenth of the torque cost (docs/gait-quality.md,
+      "The CoP between the support nodes").  ``n_support_nodes`` null imposes the rules at every sample."""
+    if not sol.success:
+        return sol
+    c = sol.data.get("checks", {})
+    warn = []
+    k = c.get("knee_deg")
+    if k and k["swing_max"] <= k["stance_max"]:
+        warn.append(f"stiff-legged swing: the swing knee flexes to {k['swing_max']:.0f} deg, no more than the "
+                    f"stance knee ({k['stance_max']:.0f} deg); runners flex it more in swing (checks.knee_deg)")
+    out = c.get("max_cop_outside_band_m_samples")
+    if out is not None and out > COP_WARN_M:
+        o = sol.problem.options
+        nodes = "every support sample" if o.n_support_nodes is None else f"the {o.n_support_nodes} support nodes"
+        warn.append(f"CoP outside its band: up to {100 * out:.1f} cm beyond +-{100 * o.cop_band_m:.0f} cm around "
+                    f"the rolling contact line at the reported samples (the contact rules hold at {nodes}; "
+                    f"n_support_nodes null imposes them at every sample; "
+                    f"checks.max_cop_outside_band_m_samples)")
+    if warn:
+        sol.data["solver"].setdefault("warnings", []).extend(warn)
     return sol
 
 
@@ -618,6 +638,9 @@ def _knee_ranges(sk, q, right_support) -> dict:
 
 
 AT_BOUND_TOL_DEG = 0.5
+# a CoP this far (m) outside its band at a reported sample is warned of (_warn_gait): half the default
+# +-2 cm band, beyond what the compliance of a shoe's sole under the ball could explain
+COP_WARN_M = 0.01
 
 
 def _at_bounds(tr, q) -> list:

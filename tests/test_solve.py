@@ -66,11 +66,11 @@ def test_gait_audit_reads_the_stride(short_run):
     assert not listed, listed
 
 
-def test_gait_audit_finds_a_bound_and_warns_of_a_stiff_swing():
+def test_gait_audit_finds_a_bound_and_warns_of_a_stiff_swing_and_a_stray_cop():
     """_at_bounds on a made-up stride that sits on the pelvis list's bound for known samples (and whose
     mirror sits on the other one); _warn_gait's line when the swing knee flexes less than the stance knee."""
     from solver.ocp import Transcription
-    from solver.solve import Solution, _at_bounds, _warn_gait
+    from solver.solve import COP_WARN_M, Solution, _at_bounds, _warn_gait
     p = RunningProblem.preset("paper-normal")
     tr = Transcription(p)
     lo, hi = tr.q_bounds()
@@ -83,15 +83,22 @@ def test_gait_audit_finds_a_bound_and_warns_of_a_stiff_swing():
     assert all(b["fraction_of_stride"] == pytest.approx(10 / 101) for b in at)
     assert at[1]["limit_deg"] == pytest.approx(20.0)
 
-    def sol(stance, swing):
+    def sol(stance, swing, cop=0.0):
         return Solution(p, True, "Solve_Succeeded", 1, 0.0, 0.0, 0.0, 0.0, {
-            "solver": {}, "checks": {"knee_deg": {"stance_min": 20.0, "stance_max": stance, "swing_max": swing}}})
+            "solver": {}, "checks": {"knee_deg": {"stance_min": 20.0, "stance_max": stance, "swing_max": swing},
+                                     "max_cop_outside_band_m_samples": cop}})
     w = _warn_gait(sol(45.0, 40.0)).data["solver"]["warnings"]
     assert len(w) == 1 and w[0].startswith("stiff-legged swing: the swing knee flexes to 40 deg")
     assert "warnings" not in _warn_gait(sol(45.0, 70.0)).data["solver"]
-    failed = sol(45.0, 40.0)
+    failed = sol(45.0, 40.0, cop=0.05)
     failed.success = False      # an unconverged iterate is no gait to judge
     assert "warnings" not in _warn_gait(failed).data["solver"]
+    # the CoP beyond its band by more than COP_WARN_M (1 cm) at a reported sample: said, with the amount
+    assert "warnings" not in _warn_gait(sol(45.0, 70.0, cop=COP_WARN_M * 0.99)).data["solver"]
+    w = _warn_gait(sol(45.0, 70.0, cop=0.0304)).data["solver"]["warnings"]
+    assert len(w) == 1 and w[0].startswith("CoP outside its band: up to 3.0 cm beyond +-2 cm")
+    assert "the 20 support nodes" in w[0]
+    assert len(_warn_gait(sol(45.0, 40.0, cop=0.02)).data["solver"]["warnings"]) == 2
 
 
 @pytest.mark.slow

@@ -102,6 +102,11 @@ def test_the_cop_leaving_its_band_between_nodes_is_shown_with_the_inputs():
     assert "**CoP**: up to 1.7 cm outside its +-2 cm band" in text
     assert "**CoP**" not in inputs_markdown(job, {**base, "checks": {"max_cop_outside_band_m_samples": 0.0}})
     assert "**CoP**" not in inputs_markdown(job, {**base, "checks": {}})   # results stored before the check
+    # a result whose solver warned of it already (solver.solve._warn_gait) says it once, as the warning
+    w = "CoP outside its band: up to 1.7 cm beyond +-2 cm around the rolling contact line"
+    text = inputs_markdown(job, {**base, "solver": {"status": "Solve_Succeeded", "warnings": [w]},
+                                 "checks": {"max_cop_outside_band_m_samples": 0.0168}})
+    assert "**CoP**" not in text and text.count("1.7 cm") == 1 and f"**Warning**: {w}" in text
 
 
 def test_the_knee_and_the_dofs_on_a_bound_are_shown_with_the_inputs():

@@ -83,7 +83,8 @@ def inputs_markdown(job: JobView, result: Optional[dict]) -> str:
                     f"{b['dof']} {b['limit_deg']:+.0f} deg ({100 * b['fraction_of_stride']:.0f} % of the stride)"
                     for b in at))
             out = c.get("max_cop_outside_band_m_samples")
-            if out is not None and out > 1e-3:
+            said = any(w.startswith("CoP outside its band") for w in s.get("warnings") or [])
+            if out is not None and out > 1e-3 and not said:   # (a warning of the solver's says it already)
                 # the CoP trace drawn here can leave its band between the support nodes (solver.solve._checks)
                 band = (result.get("request", {}).get("options") or {}).get("cop_band_m", 0.02)
                 lines.append(f"**CoP**: up to {100 * out:.1f} cm outside its +-{100 * band:.0f} cm band around the "
