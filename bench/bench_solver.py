@@ -69,6 +69,38 @@ def bench_id(model: str, n_calls: int = 2000):
             "pinocchio_us": 1e6 * t_pin}
 
 
+def cpu_model() -> str:
+    """The processor's name and clock as the kernel reports them (machines of one kind differ)."""
+    try:
+        info = open("/proc/cpuinfo").read().splitlines()
+    except OSError:
+        return platform.processor() or "unknown processor"
+    get = lambda key: next((ln.split(":", 1)[1].strip() for ln in info if ln.startswith(key)), "?")  # noqa: E731
+    return f"{get('model name')}, {float(get('cpu MHz')):.0f} MHz" if get("cpu MHz") != "?" else get("model name")
+
+
+def yardstick_us(n_calls: int = 4000) -> float:
+    """Machine-speed yardstick independent of this project's code: Pinocchio's ``rnea`` on the exported
+    lower26 URDF, microseconds per call (median of 5 passes over random states).  Solve times of two
+    machines of the same kind compare only through it: measured 5.5 us on 2026-12-12's machine and
+    9.8 us on 2026-12-20's, whose solves took 2.4x as long as 2026-12-19's (bench/RESULTS.md)."""
+    import pinocchio as pin
+
+    sk = build_skeleton("lower26")
+    m = pin.buildModelFromXML(to_urdf(sk))
+    d = m.createData()
+    rng = np.random.default_rng(2)
+    n = m.nq
+    states = [(rng.uniform(-1, 1, n), rng.normal(size=n), rng.normal(size=n)) for _ in range(n_calls)]
+    passes = []
+    for _ in range(5):
+        t = time.perf_counter()
+        for a, b, c in states:
+            pin.rnea(m, d, a, b, c)
+        passes.append((time.perf_counter() - t) / n_calls)
+    return 1e6 * statistics.median(passes)
+
+
 def bench_preset(name: str, repeat: int, threads: int = 1, compiled: str = "cached"):
     """Medians of ``repeat`` solves.  With ``compiled`` 'cached' the node derivatives are compiled first
     if the cache (solver.compiled) does not hold them; that one-time compilation is timed apart."""
@@ -161,7 +193,8 @@ def main():
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "RESULTS.md"))
     a = ap.parse_args()
     head = (f"Measured {datetime.datetime.now().isoformat(timespec='minutes')} on {platform.node()} "
-            f"({os.cpu_count()} cores), Python {platform.python_version()}, casadi {ca.__version__}, load "
+            f"({os.cpu_count()} cores, {cpu_model()}; yardstick: Pinocchio rnea on lower26 "
+            f"{yardstick_us():.2f} us per call), Python {platform.python_version()}, casadi {ca.__version__}, load "
             f"average at start {os.getloadavg()[0]:.1f}. Command: "
             f"`{' '.join(['.venv/bin/python', 'bench/bench_solver.py'] + sys.argv[1:])}`")
     if a.only_derivatives:
