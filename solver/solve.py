@@ -215,7 +215,7 @@ def _warn_gait(sol: Solution) -> Solution:
       sample (``checks.max_cop_outside_band_m_samples``).  The contact rules hold at the support nodes;
       between them the optimum moves the CoP towards the ankle, behind the ball, where the sole is off the
       ground (measured 2026-12-20 on paper-normal: up to 6.5 cm behind the ball with the heel 3 cm up), a
-      ground force no foot can apply, which saves about a tenth of the torque cost (docs/gait-quality.md,
+      ground force no foot can apply, which saves 8 % of the torque cost (docs/gait-quality.md,
       "The CoP between the support nodes").  ``n_support_nodes`` null imposes the rules at every sample."""
     if not sol.success:
         return sol
