@@ -49,7 +49,10 @@ def main():
     ap.add_argument("--max-wall-time", type=float, default=None, help="per-solve Ipopt wall-time limit (s)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "ROBUSTNESS.md"))
     a = ap.parse_args()
+    from bench_solver import cpu_model, yardstick_us   # the host, and a speed yardstick independent of our code
     rows = ["", f"## {datetime.datetime.now().isoformat(timespec='minutes')}: `{' '.join(sys.argv)}`", "",
+            f"Host: {os.cpu_count()} cores, {cpu_model()}; yardstick: Pinocchio rnea on lower26 "
+            f"{yardstick_us():.2f} us per call; load average at start {os.getloadavg()[0]:.1f}.", "",
             "| speed (m/s) | pack (kg) | height (m) | status | iterations | build+solve (s) | peak GRF (BW) | impulse ratio | flight dynamics | fine-grid flight moment (BW m) | stance knee (deg) | swing knee max (deg) | on a bound |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for v in a.speeds:
