@@ -16,44 +16,14 @@ problem's speed and timing:
 """
 from __future__ import annotations
 
-import contextlib
-import contextvars
-from typing import Callable, Iterator, Optional
-
 import casadi as ca
 import numpy as np
 from scipy import sparse as _sparse
 from scipy.optimize import least_squares
 
+from . import stopping
+
 G = 9.81
-
-# ``solver.solve.solve(should_stop=...)`` puts its check here around the initial guess, so that the fit
-# (the longest build stage: tens of seconds on the full model) can be stopped without a parameter threaded
-# through :meth:`solver.ocp.Transcription.initial_guess`.
-_should_stop: contextvars.ContextVar[Optional[Callable[[], bool]]] = contextvars.ContextVar("should_stop",
-                                                                                           default=None)
-
-
-class Stopped(Exception):
-    """Raised out of :func:`fit_support` when the check installed by :func:`stop_when` returns True."""
-
-
-@contextlib.contextmanager
-def stop_when(should_stop: Optional[Callable[[], bool]]) -> Iterator[None]:
-    """Within the block, :func:`fit_support` asks ``should_stop()`` at every residual and Jacobian
-    evaluation and raises :class:`Stopped` once it returns True."""
-    token = _should_stop.set(should_stop)
-    try:
-        yield
-    finally:
-        _should_stop.reset(token)
-
-
-def _check_stop() -> None:
-    fn = _should_stop.get()
-    if fn is not None and fn():
-        raise Stopped
-
 
 def _csc(m: ca.DM):
     """A CasADi sparse matrix as a SciPy CSC matrix."""
@@ -151,14 +121,14 @@ def fit_support(tr, Ps0: np.ndarray, prm0: np.ndarray, max_nfev: int = 25):
     x0 = np.clip(x0, lb + 1e-9, ub - 1e-9)
 
     def fun(x):
-        _check_stop()
+        stopping.check()
         return Fr(x)
 
     def jac(x):
-        _check_stop()
+        stopping.check()
         return Fj(x)
 
-    _check_stop()
+    stopping.check()
 
     sol = least_squares(fun, x0, jac=jac, bounds=(lb, ub), method="trf", max_nfev=max_nfev, x_scale="jac")
     x = sol.x

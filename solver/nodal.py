@@ -27,6 +27,8 @@ from typing import Callable, Sequence
 import casadi as ca
 import numpy as np
 
+from . import stopping
+
 __all__ = ["NodeGroup", "build_nodal", "derivative_functions"]
 
 
@@ -100,6 +102,7 @@ def build_nodal(x: ca.MX, groups: Sequence[NodeGroup],
             F, FJ, FH = value_function(gr), compiled[f"{gr.name}_jac"], compiled[f"{gr.name}_hess"]
         else:
             F, FJ, FH = derivative_functions(gr)
+            stopping.check()   # a solve's should_stop, between the groups' symbolic derivatives (solver.stopping)
         u = fn.sx_in()
         nu = sum(fn.size_in(i)[0] * fn.size_in(i)[1] for i in range(gr.n_var))
         ny = sum(fn.size_out(i)[0] * fn.size_out(i)[1] for i in range(fn.n_out()))

@@ -49,7 +49,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from . import bspline, compiled
+from . import bspline, compiled, stopping
 from .contact import ALPHA_REF, Sole
 from .dynamics import _c, center_of_mass, chain_transform, inverse_dynamics, link_poses, time_derivatives
 from .anthropometry import HIP_JOINT_HALF_SPACING_FRAC as A_HIP
@@ -141,7 +141,9 @@ class Transcription:
         pr = psk.feet["right"]
         self._parametric = (psk, pr, psk.feet["left"], Sole(pr.ankle_height, pr.heel_x, pr.ball_x),
                             psk.total_mass * 9.81)
-        self._with_parametric_body(lambda: (self._build_node_functions(), self._build_nlp_node_functions()))
+        # (a solve's should_stop is asked between the two, solver.stopping)
+        self._with_parametric_body(lambda: (self._build_node_functions(), stopping.check(),
+                                            self._build_nlp_node_functions()))
         self.f_sup, self.f_fl = self._bind_body(self.f_sup), self._bind_body(self.f_fl)
 
     def _with_parametric_body(self, build):

@@ -15,7 +15,7 @@ from typing import Callable, Optional
 import casadi as ca
 import numpy as np
 
-from . import bspline, guess
+from . import bspline, stopping
 from .dynamics import center_of_mass
 from .ocp import Transcription
 from .problem import RunningProblem
@@ -331,9 +331,10 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop,
     start (``STAGE2_NEAR_BW_M``).  ``ipopt``: Ipopt options of this stage on top of the common ones.
 
     ``progress`` is called at every Ipopt iteration; a truthy return stops Ipopt (``User_Requested_Stop``).
-    ``should_stop`` (no arguments) is asked before each stage of the NLP build (transcription, derivative
-    construction, ``nlpsol``, initial guess), during the initial guess's least-squares fit, and at every Ipopt
-    iteration; once it returns True the solve ends as if ``progress`` had stopped Ipopt: status
+    ``should_stop`` (no arguments) is asked before and after each stage of the NLP build (transcription,
+    derivative construction, initial guess, ``nlpsol``), within them between their pieces (the node functions,
+    each node group's derivatives, every evaluation of the guess's least-squares fit: :mod:`solver.stopping`),
+    and at every Ipopt iteration; once it returns True the solve ends as if ``progress`` had stopped Ipopt: status
     ``User_Requested_Stop``, success False.  A stop before Ipopt started has no iterate: its result JSON
     holds only ``request`` and ``solver`` (see :func:`_stopped_before_ipopt`).
     """
@@ -342,21 +343,19 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop,
     def stopped() -> bool:
         return should_stop is not None and bool(should_stop())
 
-    if stopped():
-        return _stopped_before_ipopt(problem, t0), None
-    tr = Transcription(problem) if reuse is None else reuse.for_problem(problem)
-    if stopped():
-        return _stopped_before_ipopt(problem, t0), None
-    nlp, lbx, ubx, lbg, ubg, gnames, derivatives = tr.build()
-    if stopped():
-        return _stopped_before_ipopt(problem, t0), None
     o = problem.options
     try:
-        with guess.stop_when(should_stop):
+        # the check is asked between the pieces of each stage too (solver.stopping: the node functions,
+        # each node group's symbolic derivatives, every evaluation of the guess's fit)
+        with stopping.stop_when(should_stop):
+            stopping.check()
+            tr = Transcription(problem) if reuse is None else reuse.for_problem(problem)
+            stopping.check()
+            nlp, lbx, ubx, lbg, ubg, gnames, derivatives = tr.build()
+            stopping.check()
             x0 = tr.lift(tr.initial_guess() if warm_start is None else _warm_vector(tr, warm_start))
-    except guess.Stopped:
-        return _stopped_before_ipopt(problem, t0), None
-    if stopped():
+            stopping.check()
+    except stopping.Stopped:
         return _stopped_before_ipopt(problem, t0), None
     start = {}
     if measure_start:   # how near the start is decides how Ipopt's multipliers start (STAGE2_NEAR_BW_M)

@@ -5,6 +5,7 @@ import time
 
 import pytest
 
+from solver import nodal, ocp
 from solver.problem import RunningProblem, SolverOptions
 from solver.solve import solve
 
@@ -33,24 +34,51 @@ def test_stop_before_the_build():
 
 
 @pytest.mark.slow
-def test_stop_inside_the_initial_guess_fit():
-    """The stop turns True at the fit's first residual evaluation (the 6th check: entry, after the
-    transcription, after the derivatives, after nlpsol, before the fit); solve() returns at once."""
+def test_stop_inside_the_initial_guess_fit(monkeypatch):
+    """The stop turns True at the fit's first residual evaluation (its second check: one on entry, one at
+    every residual and Jacobian evaluation); solve() returns at once, the fit does not go on."""
     p = _problem()
-    calls, flipped = [], []
+    entered, in_fit, flipped = [], [], []
+    real_fit = ocp.fit_support
+
+    def fit(*args, **kwargs):
+        entered.append(True)
+        return real_fit(*args, **kwargs)
+
+    monkeypatch.setattr(ocp, "fit_support", fit)
 
     def should_stop():
-        calls.append(time.perf_counter())
-        if len(calls) == 6:
-            flipped.append(time.perf_counter())
+        if entered:
+            in_fit.append(time.perf_counter())
+            if len(in_fit) == 2:
+                flipped.append(time.perf_counter())
         return bool(flipped)
 
     sol = solve(p, should_stop=should_stop)
     back = time.perf_counter()
-    assert len(calls) == 6 and flipped  # the fit did not go on (its every evaluation asks)
+    assert len(in_fit) == 2 and flipped  # the fit did not go on (its every evaluation asks)
     assert back - flipped[0] < 3.0  # of which ~1 s is freeing the NLP's expression graphs on return
     _stopped_before_ipopt(sol, p)
-    assert sol.build_time_s > 0.5  # the transcription, derivatives and nlpsol were built before the stop
+    assert sol.build_time_s > 0.5  # the transcription and the derivatives were built before the stop
+
+
+def test_stop_between_the_node_groups_derivatives(monkeypatch):
+    """The derivative construction is asked between node groups (``solver.stopping``): a stop that turns
+    True while the first group is differentiated ends the solve before a second group is (whichever groups
+    the compiled cache, if any, leaves to symbolic differentiation)."""
+    p = _problem()
+    groups, flipped = [], []
+    real = nodal.derivative_functions
+
+    def derivative_functions(gr):
+        groups.append(gr.name)
+        flipped.append(True)
+        return real(gr)
+
+    monkeypatch.setattr(nodal, "derivative_functions", derivative_functions)
+    sol = solve(p, should_stop=lambda: bool(flipped))
+    assert len(groups) == 1, groups
+    _stopped_before_ipopt(sol, p)
 
 
 @pytest.mark.slow

@@ -109,11 +109,14 @@ def test_cancel_running_within_two_seconds(svc):
 
 def test_cancel_during_the_nlp_build_is_honoured_by_the_solver(service_factory):
     """With the worker's backstops out of the way (``cancel_grace_s`` = 60 s), a cancel that arrives while
-    the worker is building the NLP is honoured by the solver's own check at the next build stage
-    (``solve(should_stop=...)``): the job ends ``cancelled`` with ``User_Requested_Stop``, before Ipopt
-    ever started, within the longest build stage of this problem plus polling (the derivative construction,
-    a few seconds), and no process was killed.  The full-body model: its build (~8 s on an idle core) is
-    long enough to land in (lower26's is ~2 s since the guess's fit got cheap, 2026-12-15)."""
+    the worker is building the NLP is honoured by the solver's own check (``solve(should_stop=...)``,
+    asked between the pieces of every build stage, ``solver.stopping``): the job ends ``cancelled`` with
+    ``User_Requested_Stop``, before Ipopt ever started, and no process was killed.  The 6 s bound is
+    the longest piece between two checks plus polling, with room: one node group's Hessian, ~1.3 s on
+    2026-12-20's host (~2x slower than 2026-12-12's); a worker's backstop would act only after 60 s.
+    Before the checks went between the node groups, the whole derivative construction (4.6 s there)
+    was one piece, and this test once took 6.8 s in CI.  The full-body model: its build (~7 s on an
+    idle core of that host) is long enough to land in (lower26's is ~2 s)."""
     s = service_factory(cancel_grace_s=60).start()
     # into the imports / the transcription, the derivatives, nlpsol or the guess
     for delay in (0.0, 1.0, 2.0):
