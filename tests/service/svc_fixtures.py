@@ -78,9 +78,12 @@ def tiny(max_iter: int = 3, **options) -> dict:
 
 
 def converging(max_iter: int) -> dict:
-    """A real solve on the same grid that converges: the default (exact-Hessian) options, one stage
-    (~80 iterations, ~10 s on an idle core); ``max_iter`` (never reached) makes distinct requests."""
-    return {"preset": "paper-normal", "options": {"max_iter": max_iter, **COARSE, "flight_continuation": False}}
+    """A real solve on a coarse grid that converges: the default (exact-Hessian) options, one stage, 6
+    control points per DOF and phase (54 iterations, 13 s on an idle core of 2026-12-20's host; on the
+    coarsest grid, 5 points, the same solve took 164 iterations and 24.5 s); ``max_iter`` (never reached)
+    makes distinct requests."""
+    return {"preset": "paper-normal", "options": {"max_iter": max_iter, **COARSE, "n_ctrl_support": 6,
+                                                  "n_ctrl_flight": 6, "flight_continuation": False}}
 
 
 def _free_port() -> int:

@@ -215,7 +215,7 @@ def test_hard_wall_time_kills_the_solver_process_and_the_dask_worker_lives_on(cl
 
 def test_ten_jobs_two_replicas_a_worker_sigkilled_mid_solve_each_succeed_once(cluster, pg_url, service_factory):
     a, b = replicas(service_factory, pg_url, cluster)
-    # real solves that converge (the coarse grid, one stage: ~80 iterations, ~10 s each on an idle core);
+    # real solves that converge (a coarse grid, one stage: svc_fixtures.converging, ~13 s each on an idle core);
     # distinct iteration limits (never reached) make distinct requests, so none is served from another
     jobs = [(a, b)[i % 2].submit(converging(400 + i)) for i in range(10)]
     ids = [j["id"] for j in jobs]

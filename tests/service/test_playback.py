@@ -369,7 +369,9 @@ def scene_nodes(page, *expand) -> set:
             row.click()
             page.wait_for_timeout(600)
         assert child.count(), f"scene tree: {name} does not open"
-    names = {e.get_attribute("data-scene-node") for e in page.locator("[data-scene-node]").all()}
+    # one round trip (an attribute read per element took ~20 s for the ~700 rows of a second tab's tree)
+    names = set(page.locator("[data-scene-node]").evaluate_all(
+        "els => els.map(e => e.getAttribute('data-scene-node'))"))
     page.locator("button.mantine-ActionIcon-root").first.click()  # back to the controls
     return names
 
@@ -612,13 +614,16 @@ def test_second_tab_gets_its_own_scene_and_compare_opens_figure_14(svc, browser,
     button(one, "Play").click()
     two.wait_for_timeout(2000)
     assert time_value(one) > 0.0 and time_value(two) == 0.0  # playing in one tab does not move the other
-    assert "/world/ghost/segments" in scene_nodes(two, "/world", "/world/ghost")
+    # (paused and closed now: a tab playing in software WebGL starves the other one; every click in the
+    # scene tree below took 5-10 s while it played)
+    pause(one)
     assert "/world/ghost" not in scene_nodes(one, "/world")
+    one.close()
+    assert "/world/ghost/segments" in scene_nodes(two, "/world", "/world/ghost")
     angles = wait_legends(two, lambda g: "lumbar_extension (compare)" in g.get(ANGLES, []), "the compared job")[ANGLES]
     assert "thoracic_rotation" in angles          # both jobs' curves in the plots
     screenshot(two, "compare-figure14")
     assert_runner_drawn(scene_image(two, "compare-figure14-scene"), "compare", pack=False)
-    one.close()
     # the Figure 14 button does the same from a plain page
     three = open_playback(browser, svc, "tab3", n)
     three.locator(".rp-banner").wait_for(timeout=30_000)
