@@ -25,6 +25,7 @@ from . import stopping
 
 G = 9.81
 
+
 def _csc(m: ca.DM):
     """A CasADi sparse matrix as a SciPy CSC matrix."""
     sp = m.sparsity()

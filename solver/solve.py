@@ -339,10 +339,6 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop,
     holds only ``request`` and ``solver`` (see :func:`_stopped_before_ipopt`).
     """
     t0 = time.perf_counter()
-
-    def stopped() -> bool:
-        return should_stop is not None and bool(should_stop())
-
     o = problem.options
     try:
         # the check is asked between the pieces of each stage too (solver.stopping: the node functions,
@@ -393,7 +389,7 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop,
         opts["hess_lag"] = derivatives["hess_lag" if o.hessian == "exact" else "hess_gauss_newton"]
     solver = ca.nlpsol("running", "ipopt", nlp, opts)
     cb.solver = solver
-    if stopped():
+    if should_stop is not None and should_stop():   # nlpsol is the build's last stage
         return _stopped_before_ipopt(problem, t0), None
     build_time = time.perf_counter() - t0
     t1 = time.perf_counter()

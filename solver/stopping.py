@@ -7,8 +7,9 @@ group, the initial guess's least-squares fit) call :func:`check` between their p
 every constructor: the stages stay callable on their own (no check installed: :func:`check` does nothing).
 
 Granularity, measured on the full-body model (paper-fullbody on the coarsest grid, 2026-12-20, a host
-~2x slower than 2026-12-12's): the longest piece between two checks is one node group's Hessian
-construction (``sup_dyn``, ~1.1 s); the whole derivative construction it splits is ~4.6 s.
+~2x slower than 2026-12-12's): the pieces between two checks took at most 1.3 s (the last node group's
+derivatives with the NLP assembly after them; ``sup_dyn``'s alone 1.1 s), where the whole derivative
+construction they split took 4.6 s.
 """
 from __future__ import annotations
 
