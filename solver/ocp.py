@@ -156,7 +156,7 @@ class Transcription:
             self.sk, self.foot_r, self.foot_l, self.sole, self.weight = numeric
 
     # options that only the NLP's assembly and Ipopt read, not the node functions, the body or the grid
-    ASSEMBLY_OPTIONS = ("n_flight_dynamics_nodes", "max_iter", "max_wall_time_s")
+    ASSEMBLY_OPTIONS = ("n_flight_dynamics_nodes", "max_iter", "max_wall_time_s", "swing_clearance_m")
     # options that only the cost's node functions read (rebuilt by for_problem)
     COST_OPTIONS = ("stance_spring_limit_knee_deg", "stance_spring_limit_ankle_deg")
 
@@ -506,7 +506,10 @@ class Transcription:
             # support: contact wrench physics and clearance (CoP rules at all nodes but strike/take-off)
             soft = self.problem.options.soft_landing
             add(scon["g_contact"][:, 1:-1] if soft else scon["g_contact"][:, :-1], 0.0, np.inf, "contact")
-            add(sgeo["heights"], 0.0, np.inf, "clearance_support")
+            # the swing foot's five points (rows 0-4, see points_sup) clear the ground by swing_clearance_m:
+            # the opposite foot's support is the middle of its swing (the stance toe tip, row 5: >= 0)
+            c_sw = self.problem.options.swing_clearance_m
+            add(sgeo["heights"], np.tile([c_sw] * 5 + [0.0], Ks), np.inf, "clearance_support")
             # the trunk-orientation bounds of the flight splines (solver.anthropometry) hold in support too,
             # where the pelvis orientation follows from the stance leg
             lo, hi = sk.lower()[3:6], sk.upper()[3:6]

@@ -62,6 +62,13 @@ class SolverOptions(BaseModel):
     friction_mu: float = Field(0.8, gt=0, le=2.0, description="Coulomb friction (pyramid)")
     cop_band_m: float = Field(0.02, ge=0.0, le=0.1, description="CoP allowed this far fore/aft of the "
                               "rolling contact line (sole compliance)")
+    swing_clearance_m: float = Field(
+        0.01, ge=0.0, le=0.05, description="mid-swing clearance, m: every point of the swinging foot "
+        "(heel, ball, toe tip) stays this high above the ground while the other foot is in support (the "
+        "swing's middle, where minimum toe clearance occurs). 0 allows a foot that skims the ground, which "
+        "the torque cost prefers (measured on paper-normal: the swing toe at 0 mm at the support nodes, "
+        "0.2 mm into the ground between them); walkers keep 1.1-1.9 cm (Winter 1991; Moosabhoy & Gard "
+        "2006), runners more. Early swing (after take-off) and late swing (before landing) keep 0")
     yaw_moment_per_newton_m: float = Field(0.02, ge=0.0, le=0.1, description="|free yaw moment| <= this x "
                                            "normal force (ZYM, eqs. 26-27, relaxed from exactly zero)")
     soft_landing: bool = Field(True, description="ground force starts from zero at strike (the foot's "

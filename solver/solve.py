@@ -127,6 +127,17 @@ SPRING_PATH_MAX_ITER = 25
 # cost).  Only in the second stage: 1814 iterations.
 SPRING_ALPHA_FOR_Y = "min-dual-infeas"
 
+# The mid-swing clearance (``SolverOptions.swing_clearance_m``) is imposed in the requested problem only,
+# not on the spring continuation's linear-spring path (stage 1 holds the swing foot >= 0).  Measured
+# 2026-12-20 with 1 cm on the 16-case robustness grid and the three presets (cold, one solve per core):
+# imposed in both stages, three grid cases found stiff-legged swings (2 m/s 20 kg 1.60 m: swing knee 74 ->
+# 15 deg at +48 % cost; 3 m/s 0 kg 1.60 m: 109 -> 22 deg, +16 %; 3 m/s 20 kg 1.60 m: 54 -> 29 deg); in
+# stage 2 only, each of those kept a flexed swing (57, 61, 51 deg) at -6 %, -7 % and +0 % of the cost
+# without the clearance; 14 of the 16 optima cost at most 1 % more than without it (four of them 4-8 %
+# less), one 1.7 % and one 8 % more; the presets kept their gaits (cost: paper-normal +0.1 %,
+# paper-backpack -1.6 %, paper-fullbody +0.1 %).  docs/gait-quality.md, "The swing foot skimmed the ground".
+SWING_CLEARANCE_PATH = 0.0
+
 # what ``solver.stages`` reports of each stage
 _STAGE_KEYS = ("status", "iterations", "objective", "max_constraint_violation", "build_time_s", "solve_time_s")
 
@@ -245,7 +256,8 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
     Stage 1: linear springs, the flight's rotational dynamics at ``n_ctrl_flight - 2`` spread nodes (as the
     flight continuation's first stage), at most ``SPRING_PATH_MAX_ITER`` Ipopt iterations: it is a path into
     the basin, not a solution (its status is usually Maximum_Iterations_Exceeded, and that is fine).
-    Stage 2: the requested problem, from stage 1's iterate, with the remaining budget.
+    Stage 2: the requested problem, from stage 1's iterate, with the remaining budget.  The mid-swing
+    clearance (``swing_clearance_m``) holds in stage 2 only (``SWING_CLEARANCE_PATH``).
 
     Measured 2026-12-19 (docs/gait-quality.md), limits 18 / 15 deg: from the cold guess, paper-backpack
     converged to a stiff-legged swing (knee 21 deg) at 0.0081; started from linear-spring iterates, to a
@@ -260,6 +272,7 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
     every = o.flight_continuation and o.n_flight_dynamics_nodes is None
     p0 = problem.model_copy(update={"options": o.model_copy(update={
         "stance_spring_limit_knee_deg": None, "stance_spring_limit_ankle_deg": None,
+        "swing_clearance_m": SWING_CLEARANCE_PATH,   # the path lets the swing foot skim the ground
         "n_flight_dynamics_nodes": _spread_flight_nodes(o) if every else o.n_flight_dynamics_nodes,
         "max_iter": min(SPRING_PATH_MAX_ITER, o.max_iter)})})
     ipopt = {"ipopt.alpha_for_y": SPRING_ALPHA_FOR_Y}
@@ -269,7 +282,7 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
     if s0.status == "User_Requested_Stop" or "design" not in s0.data:
         return s0
     stage1 = _stage(s0, n_flight_dynamics_nodes=p0.options.n_flight_dynamics_nodes, stance_spring_limits_deg=None,
-                    alpha_for_y=SPRING_ALPHA_FOR_Y)
+                    alpha_for_y=SPRING_ALPHA_FOR_Y, swing_clearance_m=SWING_CLEARANCE_PATH)
     n0 = s0.iterations
     left = o.max_wall_time_s - (time.perf_counter() - t0)
     if left <= 1.0 or n0 >= o.max_iter:   # the budget is for both stages: the path's iterate is no answer
@@ -282,7 +295,7 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
     s1 = _solve_once(p1, _after(progress, n0), s0.data, should_stop, reuse=tr0, ipopt=ipopt)[0]
     stage2 = _stage(s1, n_flight_dynamics_nodes=o.n_flight_dynamics_nodes,
                     stance_spring_limits_deg=[o.stance_spring_limit_knee_deg, o.stance_spring_limit_ankle_deg],
-                    alpha_for_y=SPRING_ALPHA_FOR_Y)
+                    alpha_for_y=SPRING_ALPHA_FOR_Y, swing_clearance_m=o.swing_clearance_m)
     return _chained(problem, s1, s0, s1, [stage1, stage2])
 
 
@@ -468,7 +481,7 @@ def _result(tr: Transcription, x: np.ndarray, problem: RunningProblem) -> dict:
     sup, fl, to = tr.evaluate(X, t_sup, t_fl if len(t_fl) else np.array([gr.T]))
     S = {k: np.array(v) for k, v in sup.items()}
     Fl = {k: np.array(v) for k, v in fl.items()}
-    ns_, nf_ = len(t_sup), len(t_fl)
+    nf_ = len(t_fl)
     W = tr.weight
 
     def cat(key_s, key_f, rows):
@@ -616,6 +629,9 @@ def _checks(tr, X, traj, at_samples) -> dict:
         "max_cop_outside_band_m_samples": cop_out_samples,
         "max_cop_outside_band_m_fine_grid": cop_out_fine,
         "min_clearance_m_fine_grid": float(min(hs.min(), hf.min() if hf.size else 0.0)),
+        # the swinging foot's lowest point while the other foot is in support (mid-swing; at the support
+        # nodes it is held >= options.swing_clearance_m)
+        "min_swing_clearance_m_fine_grid": float(hs[:5].min()),
         "peak_joint_torque_nm_per_kg": float(np.abs(tau).max() / m),
         "fine_grid_factor": 10,
         "knee_deg": _knee_ranges(tr.sk, q, np.array(traj["contact"]["right"], bool)),

@@ -6,6 +6,7 @@ import functools
 import numpy as np
 import pytest
 
+from solver.ocp import Transcription
 from solver.problem import RunningProblem
 from solver.solve import SPRING_PATH_MAX_ITER, solve
 from conftest import knee_range, result_generalized_forces
@@ -92,11 +93,51 @@ def test_flight_samples_obey_the_urdf_equations_of_motion(solved):
     assert checked >= 10
 
 
+def foot_point_heights(d):
+    """Per reported sample: the world heights (m) of the right and the left foot's clearance points
+    (heel and ball, medial and lateral, and the toe tip) by Pinocchio's forward kinematics on the
+    result's own URDF; the points' offsets in their links are the model's foot geometry
+    (``Transcription._foot_points``)."""
+    import pinocchio as pin
+    tr = Transcription(RunningProblem.model_validate(d["request"]))
+    m = pin.buildModelFromXML(d["model"]["urdf"])
+    data = m.createData()
+    names = d["model"]["dof_names"]
+    perm = np.array([names.index(nm) for nm in list(m.names)[1:]])
+    feet = [[(m.getJointId(names[link]), np.asarray(p, float).ravel()) for link, p in tr._foot_points(f)]
+            for f in (tr.foot_r, tr.foot_l)]
+    out = np.empty((2, len(d["trajectory"]["q"]), 5))
+    for k, q in enumerate(np.array(d["trajectory"]["q"])):
+        pin.forwardKinematics(m, data, q[perm])
+        for side, pts in enumerate(feet):
+            out[side, k] = [data.oMi[j].act(p)[1] for j, p in pts]
+    return out[0], out[1]
+
+
+@pytest.mark.slow
+def test_no_foot_point_under_the_ground_and_the_swing_foot_clears_it(solved):
+    """No foot point goes into the ground (the clearance rows hold at the nodes; between them, where the
+    splines' pose is not constrained, sub-millimetre dips are allowed: up to 0.5 mm measured, the toe
+    just after take-off), and at mid-swing, while the right foot is in support, every point of the left
+    foot is ``swing_clearance_m`` (1 cm) above the ground, where the torque cost alone let it skim the
+    ground at 0 mm (Winter 1991: walkers keep ~1.3 cm).  Heights by Pinocchio on the result's URDF."""
+    d = solved[1]
+    h_r, h_l = foot_point_heights(d)
+    support = np.array(d["trajectory"]["contact"]["right"])
+    clearance = d["request"]["options"]["swing_clearance_m"]
+    assert clearance == 0.01
+    assert min(h_r.min(), h_l.min()) > -1e-3
+    assert h_l[support].min() > clearance - 1e-3
+    assert d["checks"]["min_swing_clearance_m_fine_grid"] > clearance - 1e-3
+    # the stance foot touches the ground at its rolling contact point only: its clearance points stay up
+    assert h_r[support].min() > -1e-3
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("preset", [
     pytest.param("paper-normal", marks=pytest.mark.xfail(strict=True, reason=(
         "known gait-quality gap (issue 2): with the strain-limited stance springs the stance knee peaks "
-        "at 51 deg (human running ~40-45 deg), with a 68 deg swing; linear springs crouched it to 75 deg; "
+        "at 51 deg (human running ~40-45 deg), with a 68 deg swing (2026-12-20, with the 1 cm swing clearance); linear springs crouched it to 75 deg; "
         "without springs the gait goes stiff-legged (stance knee < 17 deg, 3.6 BW)"))),
     "paper-backpack",
 ])

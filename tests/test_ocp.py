@@ -117,6 +117,18 @@ def test_support_contact_material_point_has_zero_velocity(tr, pinm):
                                    atol=1e-10)
 
 
+def test_support_clearance_heights_are_pinocchios_forward_kinematics(tr, pinm):
+    """The support node's clearance heights (the left foot's heel and ball points, medial and lateral,
+    and its toe tip; the stance foot's toe tip) are the points' world heights by Pinocchio's forward
+    kinematics of the exported URDF."""
+    pts = tr._foot_points(tr.foot_l) + tr._foot_points(tr.foot_r)[-1:]
+    for qj, qdj, qddj, a3 in states(support_inputs, tr, 7):
+        o = _out(tr.f_sup, (qj, qdj, qddj, a3, PRM))
+        ref = [link_frame(tr, pinm, o["q"], o["qd"], link)[0].act(np.asarray(p, float).ravel())[1]
+               for link, p in pts]
+        np.testing.assert_allclose(np.ravel(o["heights"]), ref, rtol=0, atol=1e-12)
+
+
 def test_support_rates_are_time_derivatives_of_the_pose(tr):
     """qd and qdd equal central finite differences of q (and of qd) along the polynomial path
     x(t) = x0 + xd0 t + xdd0 t^2/2 of alpha and the joints."""
@@ -263,6 +275,12 @@ def test_initial_guess_within_bounds_and_lift_is_consistent(tr):
     G = np.array(ca.Function("g", [nlp["x"]], [nlp["g"]])(X)).ravel()
     names = np.array(names)
     assert G.shape == lbg.shape == ubg.shape == names.shape
+    # the support clearance rows, node by node: the swing foot's five points clear the ground by
+    # swing_clearance_m, the stance foot's toe tip by 0
+    lo = lbg[names == "clearance_support"].reshape(len(tr.grid.t_sup), 6)
+    assert tr.problem.options.swing_clearance_m == 0.01
+    assert np.all(lo[:, :5] == 0.01) and np.all(lo[:, 5] == 0.0)
+    assert np.all(lbg[names == "clearance_flight"] == 0.0)
     assert np.all(np.isfinite(G))
     for row in ("lift_support", "lift_flight", "takeoff_com_state", "lift_support_pelvis",
                 "lift_support_dynamics", "lift_flight_pelvis", "lift_flight_dynamics"):
