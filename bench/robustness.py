@@ -1,5 +1,6 @@
 """Robustness table: lower26, speeds 2-5 m/s x backpack 0/20 kg x heights 1.60/1.90 m, each from the
-default initial guess (cold).  Appends a table to bench/ROBUSTNESS.md.
+default initial guess (cold).  Writes a table into bench/ROBUSTNESS.md, above the earlier ones (newest
+first).
 
     .venv/bin/python bench/robustness.py [--speeds 2 3 4 5] [--packs 0 20] [--heights 1.6 1.9]
 """
@@ -35,6 +36,12 @@ def _knees(c: dict) -> str:
     return f"{k['stance_min']:.1f}-{k['stance_max']:.1f} | {k['swing_max']:.1f}"
 
 
+def _warnings(s: dict) -> str:
+    """solver.warnings, by kind: the stiff-legged swing, the CoP beyond its band, the flight fallback."""
+    kinds = [w.split(":")[0] for w in s.get("warnings") or []]
+    return ", ".join(kinds) or "none"
+
+
 def _bounds(c: dict) -> str:
     """checks.dofs_at_bounds, one name per DOF (the stride is symmetric: the left side's names are dropped)."""
     names = [b["dof"] for b in c["dofs_at_bounds"] if not b["dof"].endswith("_l")]
@@ -53,8 +60,8 @@ def main():
     rows = ["", f"## {datetime.datetime.now().isoformat(timespec='minutes')}: `{' '.join(sys.argv)}`", "",
             f"Host: {os.cpu_count()} cores, {cpu_model()}; yardstick: Pinocchio rnea on lower26 "
             f"{yardstick_us():.2f} us per call; load average at start {os.getloadavg()[0]:.1f}.", "",
-            "| speed (m/s) | pack (kg) | height (m) | status | iterations | build+solve (s) | peak GRF (BW) | impulse ratio | flight dynamics | fine-grid flight moment (BW m) | stance knee (deg) | swing knee max (deg) | on a bound |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+            "| speed (m/s) | pack (kg) | height (m) | status | iterations | build+solve (s) | cost | peak GRF (BW) | impulse ratio | flight dynamics | fine-grid flight moment (BW m) | stance knee (deg) | swing knee max (deg) | swing foot's lowest point in support, fine grid (mm) | CoP beyond its band at the samples (cm) | warnings | on a bound |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for v in a.speeds:
         for pk in a.packs:
             for h in a.heights:
@@ -62,17 +69,23 @@ def main():
                     opts = {"max_wall_time_s": a.max_wall_time} if a.max_wall_time else {}
                     p = RunningProblem(model="lower26", speed_mps=v, backpack_kg=pk, height_m=h, options=opts)
                 except (GaitError, ValueError) as e:
-                    rows.append(f"| {v} | {pk} | {h} | rejected: {e} | | | | | | | | | |")
+                    rows.append(f"| {v} | {pk} | {h} | rejected: {e} |" + " |" * 13)
                     continue
                 r = solve(p).data
                 s, c = r["solver"], r["checks"]
                 rows.append(f"| {v} | {pk} | {h} | {s['status']} | {s['iterations']} | "
-                            f"{s['build_time_s'] + s['solve_time_s']:.1f} | {c['peak_vertical_grf_bw']:.2f} | "
-                            f"{c['vertical_impulse_ratio']:.4f} | {_flight(s)} | "
-                            f"{c['max_flight_rotational_residual_bw_m_fine_grid']:.1e} | {_knees(c)} | {_bounds(c)} |")
+                            f"{s['build_time_s'] + s['solve_time_s']:.1f} | {s['objective']:.6f} | "
+                            f"{c['peak_vertical_grf_bw']:.2f} | {c['vertical_impulse_ratio']:.4f} | {_flight(s)} | "
+                            f"{c['max_flight_rotational_residual_bw_m_fine_grid']:.1e} | {_knees(c)} | "
+                            f"{1000 * c['min_swing_clearance_m_fine_grid']:.1f} | "
+                            f"{100 * c['max_cop_outside_band_m_samples']:.1f} | {_warnings(s)} | {_bounds(c)} |")
                 print(rows[-1], flush=True)
-    with open(a.out, "a") as f:
-        f.write("\n".join(rows) + "\n")
+    # newest first: the new section goes above the first earlier one
+    old = open(a.out).read() if os.path.exists(a.out) else "# Robustness of the solver (issue 2)\n"
+    cut = old.find("\n## ")
+    head, tail = (old, "") if cut < 0 else (old[:cut], old[cut:])
+    with open(a.out, "w") as f:
+        f.write(head.rstrip("\n") + "\n" + "\n".join(rows) + "\n" + tail)
 
 
 if __name__ == "__main__":
