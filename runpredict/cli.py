@@ -31,7 +31,8 @@ def _problem_from_args(a):
     opts = {k: getattr(a, k) for k in ("n_samples", "n_ctrl_support", "n_ctrl_flight", "n_support_nodes",
                                         "n_flight_dynamics_nodes", "max_iter", "max_wall_time_s", "hessian", "derivatives", "threads",
                                         "stance_spring_nm_per_rad_per_kg", "stance_spring_limit_knee_deg",
-                                        "stance_spring_limit_ankle_deg", "compiled") if getattr(a, k) is not None}
+                                        "stance_spring_limit_ankle_deg", "swing_clearance_m", "compiled")
+            if getattr(a, k) is not None}
     if opts:
         fields["options"] = SolverOptions(**opts)
     if a.preset:
@@ -163,6 +164,8 @@ def main(argv=None) -> int:
                    help="strain limit of the stance knee spring, deg (default 18; SolverOptions: None for linear)")
     s.add_argument("--stance-spring-limit-ankle-deg", dest="stance_spring_limit_ankle_deg", type=float,
                    help="strain limit of the stance ankle spring, deg (default 15; SolverOptions: None for linear)")
+    s.add_argument("--swing-clearance-m", dest="swing_clearance_m", type=float,
+                   help="mid-swing clearance of the swinging foot, m (default 0.01; 0 lets it skim the ground)")
     s.add_argument("--max-iter", dest="max_iter", type=int)
     s.add_argument("--max-wall-time-s", dest="max_wall_time_s", type=float)
     s.add_argument("--warm-start", dest="warm_start", help="an earlier result JSON to start from")

@@ -173,6 +173,7 @@ def test_second_stage_start_is_measured_where_ipopt_starts(linear_spring_solve):
     (["--backpack-kg", "-3"], "backpack_kg"),
     (["--speed-mps", "2", "--flight-time-s", "0.5"], "support_time_s"),  # flight leaves too short a support
     (["--n-samples", "1000000"], "n_samples"),
+    (["--swing-clearance-m", "0.2"], "swing_clearance_m"),   # at most 5 cm
 ])
 def test_cli_rejects_bad_input_naming_the_field(argv, field, capsys, tmp_path):
     code = cli_main(["solve", *argv, "--out", str(tmp_path / "r.json")])
