@@ -227,7 +227,10 @@ def _warn_gait(sol: Solution) -> Solution:
       between them the optimum moves the CoP towards the ankle, behind the ball, where the sole is off the
       ground (measured 2026-12-20 on paper-normal: up to 6.5 cm behind the ball with the heel 3 cm up), a
       ground force no foot can apply, which saves 8 % of the torque cost (docs/gait-quality.md,
-      "The CoP between the support nodes").  ``n_support_nodes`` null imposes the rules at every sample."""
+      "The CoP between the support nodes").  ``n_support_nodes`` null imposes the rules at every sample.
+    * A foot point more than ``PENETRATION_WARN_M`` under the ground on the fine grid
+      (``checks.min_clearance_m_fine_grid``): the clearance rows hold at the nodes only; between them the
+      defaults dip 0.3-0.6 mm (the push-off toe just after take-off; docs/gait-quality.md, last section)."""
     if not sol.success:
         return sol
     c = sol.data.get("checks", {})
@@ -244,6 +247,10 @@ def _warn_gait(sol: Solution) -> Solution:
                     f"the rolling contact line at the reported samples (the contact rules hold at {nodes}; "
                     f"n_support_nodes null imposes them at every sample; "
                     f"checks.max_cop_outside_band_m_samples)")
+    low = c.get("min_clearance_m_fine_grid")
+    if low is not None and low < -PENETRATION_WARN_M:
+        warn.append(f"a foot point goes {1000 * -low:.1f} mm into the ground between the nodes, where the "
+                    f"clearance rows do not reach (checks.min_clearance_m_fine_grid)")
     if warn:
         sol.data["solver"].setdefault("warnings", []).extend(warn)
     return sol
@@ -652,6 +659,9 @@ AT_BOUND_TOL_DEG = 0.5
 # a CoP this far (m) outside its band at a reported sample is warned of (_warn_gait): half the default
 # +-2 cm band, beyond what the compliance of a shoe's sole under the ball could explain
 COP_WARN_M = 0.01
+# a foot point this far (m) under the ground between the nodes is warned of (_warn_gait): sub-millimetre
+# dips (0.3-0.6 mm on the presets and the grid) are far inside what a shoe's sole compresses under load
+PENETRATION_WARN_M = 0.001
 
 
 def _at_bounds(tr, q) -> list:

@@ -68,9 +68,10 @@ def test_gait_audit_reads_the_stride(short_run):
 
 def test_gait_audit_finds_a_bound_and_warns_of_a_stiff_swing_and_a_stray_cop():
     """_at_bounds on a made-up stride that sits on the pelvis list's bound for known samples (and whose
-    mirror sits on the other one); _warn_gait's line when the swing knee flexes less than the stance knee."""
+    mirror sits on the other one); _warn_gait's lines when the swing knee flexes less than the stance knee,
+    when the CoP strays from its band and when a foot point goes into the ground between the nodes."""
     from solver.ocp import Transcription
-    from solver.solve import COP_WARN_M, Solution, _at_bounds, _warn_gait
+    from solver.solve import COP_WARN_M, PENETRATION_WARN_M, Solution, _at_bounds, _warn_gait
     p = RunningProblem.preset("paper-normal")
     tr = Transcription(p)
     lo, hi = tr.q_bounds()
@@ -83,10 +84,10 @@ def test_gait_audit_finds_a_bound_and_warns_of_a_stiff_swing_and_a_stray_cop():
     assert all(b["fraction_of_stride"] == pytest.approx(10 / 101) for b in at)
     assert at[1]["limit_deg"] == pytest.approx(20.0)
 
-    def sol(stance, swing, cop=0.0):
+    def sol(stance, swing, cop=0.0, low=-0.0005):
         return Solution(p, True, "Solve_Succeeded", 1, 0.0, 0.0, 0.0, 0.0, {
             "solver": {}, "checks": {"knee_deg": {"stance_min": 20.0, "stance_max": stance, "swing_max": swing},
-                                     "max_cop_outside_band_m_samples": cop}})
+                                     "max_cop_outside_band_m_samples": cop, "min_clearance_m_fine_grid": low}})
     w = _warn_gait(sol(45.0, 40.0)).data["solver"]["warnings"]
     assert len(w) == 1 and w[0].startswith("stiff-legged swing: the swing knee flexes to 40 deg")
     assert "warnings" not in _warn_gait(sol(45.0, 70.0)).data["solver"]
@@ -99,6 +100,10 @@ def test_gait_audit_finds_a_bound_and_warns_of_a_stiff_swing_and_a_stray_cop():
     assert len(w) == 1 and w[0].startswith("CoP outside its band: up to 3.0 cm beyond +-2 cm")
     assert "the 20 support nodes" in w[0]
     assert len(_warn_gait(sol(45.0, 40.0, cop=0.02)).data["solver"]["warnings"]) == 2
+    # a foot point more than PENETRATION_WARN_M (1 mm) under the ground between the nodes: said, with the depth
+    assert "warnings" not in _warn_gait(sol(45.0, 70.0, low=-PENETRATION_WARN_M * 0.99)).data["solver"]
+    w = _warn_gait(sol(45.0, 70.0, low=-0.0023)).data["solver"]["warnings"]
+    assert len(w) == 1 and w[0].startswith("a foot point goes 2.3 mm into the ground between the nodes")
 
 
 @pytest.mark.slow
