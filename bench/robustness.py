@@ -60,8 +60,8 @@ def main():
     rows = ["", f"## {datetime.datetime.now().isoformat(timespec='minutes')}: `{' '.join(sys.argv)}`", "",
             f"Host: {os.cpu_count()} cores, {cpu_model()}; yardstick: Pinocchio rnea on lower26 "
             f"{yardstick_us():.2f} us per call; load average at start {os.getloadavg()[0]:.1f}.", "",
-            "| speed (m/s) | pack (kg) | height (m) | status | iterations | build+solve (s) | cost | peak GRF (BW) | impulse ratio | flight dynamics | fine-grid flight moment (BW m) | stance knee (deg) | swing knee max (deg) | swing foot's lowest point in support, fine grid (mm) | CoP beyond its band at the samples (cm) | warnings | on a bound |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+            "| speed (m/s) | pack (kg) | height (m) | status | iterations | build+solve (s) | cost | peak GRF (BW) | impulse ratio | flight dynamics | fine-grid flight moment (BW m) | stance knee (deg) | swing knee max (deg) | swing foot's lowest point in support, fine grid (mm) | lowest foot point, fine grid (mm) | CoP beyond its band at the samples (cm) | warnings | on a bound |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for v in a.speeds:
         for pk in a.packs:
             for h in a.heights:
@@ -69,7 +69,7 @@ def main():
                     opts = {"max_wall_time_s": a.max_wall_time} if a.max_wall_time else {}
                     p = RunningProblem(model="lower26", speed_mps=v, backpack_kg=pk, height_m=h, options=opts)
                 except (GaitError, ValueError) as e:
-                    rows.append(f"| {v} | {pk} | {h} | rejected: {e} |" + " |" * 13)
+                    rows.append(f"| {v} | {pk} | {h} | rejected: {e} |" + " |" * 14)
                     continue
                 r = solve(p).data
                 s, c = r["solver"], r["checks"]
@@ -78,6 +78,7 @@ def main():
                             f"{c['peak_vertical_grf_bw']:.2f} | {c['vertical_impulse_ratio']:.4f} | {_flight(s)} | "
                             f"{c['max_flight_rotational_residual_bw_m_fine_grid']:.1e} | {_knees(c)} | "
                             f"{1000 * c['min_swing_clearance_m_fine_grid']:.1f} | "
+                            f"{1000 * c['min_clearance_m_fine_grid']:.2f} | "
                             f"{100 * c['max_cop_outside_band_m_samples']:.1f} | {_warnings(s)} | {_bounds(c)} |")
                 print(rows[-1], flush=True)
     # newest first: the new section goes above the first earlier one
