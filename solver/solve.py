@@ -138,6 +138,15 @@ SPRING_ALPHA_FOR_Y = "min-dual-infeas"
 # paper-backpack -1.6 %, paper-fullbody +0.1 %).  docs/gait-quality.md, "The swing foot skimmed the ground".
 SWING_CLEARANCE_PATH = 0.0
 
+# The full-body problem with the contact rules at every support sample (``n_support_nodes`` null) takes
+# its linear-spring path on this many support nodes.  Measured 2026-12-20 (paper-fullbody, cold): with the
+# path on every sample too, 17 iterations in the 600 s wall-time limit (a diverging first stage:
+# docs/gait-quality.md, "The CoP between the support nodes"); with the path on 20 nodes, Solve_Succeeded
+# in 90 iterations (25 + 65), ~1 min, the CoP in its band at every reported sample, cost +6.8 % over the
+# 20-node default.  lower26 keeps the every-sample path: from a 20-node path paper-normal's optimum
+# strayed 2.5 cm from the band between the samples (0.7 cm from its own path).
+EVERY_SAMPLE_PATH_NODES_FULL55 = 20
+
 # what ``solver.stages`` reports of each stage
 _STAGE_KEYS = ("status", "iterations", "objective", "max_constraint_violation", "build_time_s", "solve_time_s")
 
@@ -264,7 +273,8 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
     flight continuation's first stage), at most ``SPRING_PATH_MAX_ITER`` Ipopt iterations: it is a path into
     the basin, not a solution (its status is usually Maximum_Iterations_Exceeded, and that is fine).
     Stage 2: the requested problem, from stage 1's iterate, with the remaining budget.  The mid-swing
-    clearance (``swing_clearance_m``) holds in stage 2 only (``SWING_CLEARANCE_PATH``).
+    clearance (``swing_clearance_m``) holds in stage 2 only (``SWING_CLEARANCE_PATH``); full55's every-sample
+    contact rules too (``EVERY_SAMPLE_PATH_NODES_FULL55``: the path on 20 support nodes).
 
     Measured 2026-12-19 (docs/gait-quality.md), limits 18 / 15 deg: from the cold guess, paper-backpack
     converged to a stiff-legged swing (knee 21 deg) at 0.0081; started from linear-spring iterates, to a
@@ -277,9 +287,13 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
     o = problem.options
     t0 = time.perf_counter()
     every = o.flight_continuation and o.n_flight_dynamics_nodes is None
+    nodes0 = o.n_support_nodes
+    if nodes0 is None and problem.model == "full55":
+        nodes0 = EVERY_SAMPLE_PATH_NODES_FULL55
     p0 = problem.model_copy(update={"options": o.model_copy(update={
         "stance_spring_limit_knee_deg": None, "stance_spring_limit_ankle_deg": None,
         "swing_clearance_m": SWING_CLEARANCE_PATH,   # the path lets the swing foot skim the ground
+        "n_support_nodes": nodes0,
         "n_flight_dynamics_nodes": _spread_flight_nodes(o) if every else o.n_flight_dynamics_nodes,
         "max_iter": min(SPRING_PATH_MAX_ITER, o.max_iter)})})
     ipopt = {"ipopt.alpha_for_y": SPRING_ALPHA_FOR_Y}
@@ -289,7 +303,7 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
     if s0.status == "User_Requested_Stop" or "design" not in s0.data:
         return s0
     stage1 = _stage(s0, n_flight_dynamics_nodes=p0.options.n_flight_dynamics_nodes, stance_spring_limits_deg=None,
-                    alpha_for_y=SPRING_ALPHA_FOR_Y, swing_clearance_m=SWING_CLEARANCE_PATH)
+                    alpha_for_y=SPRING_ALPHA_FOR_Y, swing_clearance_m=SWING_CLEARANCE_PATH, n_support_nodes=nodes0)
     n0 = s0.iterations
     left = o.max_wall_time_s - (time.perf_counter() - t0)
     if left <= 1.0 or n0 >= o.max_iter:   # the budget is for both stages: the path's iterate is no answer
@@ -299,10 +313,13 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
         return s0
     p1 = problem.model_copy(update={"options": o.model_copy(update={"max_wall_time_s": left,
                                                                      "max_iter": o.max_iter - n0})})
-    s1 = _solve_once(p1, _after(progress, n0), s0.data, should_stop, reuse=tr0, ipopt=ipopt)[0]
+    # the node functions are reused when the grid is the same; else stage 2 starts from stage 1's design
+    s1 = _solve_once(p1, _after(progress, n0), s0.data, should_stop,
+                     reuse=tr0 if nodes0 == o.n_support_nodes else None, ipopt=ipopt)[0]
     stage2 = _stage(s1, n_flight_dynamics_nodes=o.n_flight_dynamics_nodes,
                     stance_spring_limits_deg=[o.stance_spring_limit_knee_deg, o.stance_spring_limit_ankle_deg],
-                    alpha_for_y=SPRING_ALPHA_FOR_Y, swing_clearance_m=o.swing_clearance_m)
+                    alpha_for_y=SPRING_ALPHA_FOR_Y, swing_clearance_m=o.swing_clearance_m,
+                    n_support_nodes=o.n_support_nodes)
     return _chained(problem, s1, s0, s1, [stage1, stage2])
 
 

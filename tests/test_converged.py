@@ -8,7 +8,7 @@ import pytest
 
 from solver.ocp import Transcription
 from solver.problem import RunningProblem
-from solver.solve import SPRING_PATH_MAX_ITER, solve
+from solver.solve import EVERY_SAMPLE_PATH_NODES_FULL55, SPRING_PATH_MAX_ITER, solve
 from conftest import knee_range, result_generalized_forces
 
 
@@ -166,6 +166,23 @@ def test_contact_rules_at_every_support_sample_keep_the_reported_cop_in_its_band
     assert c["max_cop_outside_band_m_fine_grid"] <= 0.01
     default = _solved("paper-normal")[1]["checks"]
     assert c["max_cop_outside_band_m_fine_grid"] < default["max_cop_outside_band_m_fine_grid"]
+
+
+@pytest.mark.slow
+def test_full_body_contact_rules_at_every_support_sample():
+    """paper-fullbody with ``n_support_nodes`` null: the linear-spring path runs on 20 support nodes
+    (``EVERY_SAMPLE_PATH_NODES_FULL55``; with the path on every sample it diverged, 17 iterations in the
+    600 s limit), the requested problem on every support sample.  It converges, and its CoP is in its band
+    at every reported sample (to the constraint tolerance, as in the test above)."""
+    p = RunningProblem.preset("paper-fullbody")
+    p = p.model_copy(update={"options": p.options.model_copy(update={"n_support_nodes": None})})
+    d = solve(p).to_dict()
+    sv = d["solver"]
+    assert sv["status"] == "Solve_Succeeded" and sv["max_constraint_violation"] <= 1e-6, sv["status"]
+    assert [s["n_support_nodes"] for s in sv["stages"]] == [EVERY_SAMPLE_PATH_NODES_FULL55, None]
+    assert d["checks"]["max_cop_outside_band_m_samples"] <= 1e-5
+    assert not any(w.startswith("CoP") for w in sv.get("warnings", []))
+    assert 1.5 <= d["checks"]["peak_vertical_grf_bw"] <= 3.0
 
 
 @pytest.mark.slow
