@@ -239,7 +239,7 @@ def _warn_gait(sol: Solution) -> Solution:
       "The CoP between the support nodes").  ``n_support_nodes`` null imposes the rules at every sample.
     * A foot point more than ``PENETRATION_WARN_M`` under the ground on the fine grid
       (``checks.min_clearance_m_fine_grid``): the clearance rows hold at the nodes only; between them the
-      defaults dip 0.3-0.6 mm (the push-off toe just after take-off; docs/gait-quality.md, last section)."""
+      defaults dip 0.3-0.6 mm (the push-off toe just after take-off; docs/gait-quality.md, "The swing foot skimmed the ground")."""
     if not sol.success:
         return sol
     c = sol.data.get("checks", {})
