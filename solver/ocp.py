@@ -276,6 +276,7 @@ class Transcription:
         # ground-clearance points: in support the swing foot's and the stance foot's toe tip, in flight both feet
         pts_l = self._foot_points(self.foot_l)
         self.points_sup = pts_l + self._foot_points(self.foot_r)[-1:]
+        self.n_swing_points = len(pts_l)      # the support heights' first rows: the swinging foot's points
         self.points_fl = self._foot_points(self.foot_r) + pts_l
         heights = self._heights(q, self.points_sup)
         com = center_of_mass(sk, q)
@@ -506,10 +507,12 @@ class Transcription:
             # support: contact wrench physics and clearance (CoP rules at all nodes but strike/take-off)
             soft = self.problem.options.soft_landing
             add(scon["g_contact"][:, 1:-1] if soft else scon["g_contact"][:, :-1], 0.0, np.inf, "contact")
-            # the swing foot's five points (rows 0-4, see points_sup) clear the ground by swing_clearance_m:
-            # the opposite foot's support is the middle of its swing (the stance toe tip, row 5: >= 0)
+            # the swing foot's points (the first n_swing_points rows, see points_sup) clear the ground by
+            # swing_clearance_m: the opposite foot's support is the middle of its swing (the stance toe tip: >= 0)
             c_sw = self.problem.options.swing_clearance_m
-            add(sgeo["heights"], np.tile([c_sw] * 5 + [0.0], Ks), np.inf, "clearance_support")
+            n_sw = self.n_swing_points
+            lo_sup = [c_sw] * n_sw + [0.0] * (len(self.points_sup) - n_sw)
+            add(sgeo["heights"], np.tile(lo_sup, Ks), np.inf, "clearance_support")
             # the trunk-orientation bounds of the flight splines (solver.anthropometry) hold in support too,
             # where the pelvis orientation follows from the stance leg
             lo, hi = sk.lower()[3:6], sk.upper()[3:6]

@@ -239,7 +239,8 @@ def _warn_gait(sol: Solution) -> Solution:
       "The CoP between the support nodes").  ``n_support_nodes`` null imposes the rules at every sample.
     * A foot point more than ``PENETRATION_WARN_M`` under the ground on the fine grid
       (``checks.min_clearance_m_fine_grid``): the clearance rows hold at the nodes only; between them the
-      defaults dip 0.3-0.6 mm (the push-off toe just after take-off; docs/gait-quality.md, "The swing foot skimmed the ground")."""
+      defaults dip 0.3-0.6 mm (the push-off toe just after take-off; docs/gait-quality.md, "The swing foot
+      skimmed the ground")."""
     if not sol.success:
         return sol
     c = sol.data.get("checks", {})
@@ -655,7 +656,7 @@ def _checks(tr, X, traj, at_samples) -> dict:
         "min_clearance_m_fine_grid": float(min(hs.min(), hf.min() if hf.size else 0.0)),
         # the swinging foot's lowest point while the other foot is in support (mid-swing; at the support
         # nodes it is held >= options.swing_clearance_m)
-        "min_swing_clearance_m_fine_grid": float(hs[:5].min()),
+        "min_swing_clearance_m_fine_grid": float(hs[:tr.n_swing_points].min()),
         "peak_joint_torque_nm_per_kg": float(np.abs(tau).max() / m),
         "fine_grid_factor": 10,
         "knee_deg": _knee_ranges(tr.sk, q, np.array(traj["contact"]["right"], bool)),

@@ -137,7 +137,8 @@ def test_no_foot_point_under_the_ground_and_the_swing_foot_clears_it(solved):
 @pytest.mark.parametrize("preset", [
     pytest.param("paper-normal", marks=pytest.mark.xfail(strict=True, reason=(
         "known gait-quality gap (issue 2): with the strain-limited stance springs the stance knee peaks "
-        "at 51 deg (human running ~40-45 deg), with a 68 deg swing (2026-12-20, with the 1 cm swing clearance); linear springs crouched it to 75 deg; "
+        "at 51 deg (human running ~40-45 deg), with a 68 deg swing (2026-12-20, with the 1 cm swing "
+        "clearance); linear springs crouched it to 75 deg; "
         "without springs the gait goes stiff-legged (stance knee < 17 deg, 3.6 BW)"))),
     "paper-backpack",
 ])

@@ -278,7 +278,7 @@ def test_initial_guess_within_bounds_and_lift_is_consistent(tr):
     # the support clearance rows, node by node: the swing foot's five points clear the ground by
     # swing_clearance_m, the stance foot's toe tip by 0
     lo = lbg[names == "clearance_support"].reshape(len(tr.grid.t_sup), 6)
-    assert tr.problem.options.swing_clearance_m == 0.01
+    assert tr.problem.options.swing_clearance_m == 0.01 and tr.n_swing_points == 5
     assert np.all(lo[:, :5] == 0.01) and np.all(lo[:, 5] == 0.0)
     assert np.all(lbg[names == "clearance_flight"] == 0.0)
     assert np.all(np.isfinite(G))
