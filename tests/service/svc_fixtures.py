@@ -101,10 +101,12 @@ def _children(pid: int) -> list[int]:
 
 
 def alive(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie does not).  A process reaped between the open and the read of its
+    ``/proc`` entry makes the read raise ProcessLookupError (seen in the suite): it is gone too."""
     try:
         with open(f"/proc/{pid}/stat") as f:
             return f.read().split(")")[-1].split()[0] != "Z"
-    except FileNotFoundError:
+    except (FileNotFoundError, ProcessLookupError):
         return False
 
 
