@@ -91,20 +91,49 @@ class Grid:
     sample_in_support: np.ndarray  # bool per sample
 
 
-def make_grid(T: float, t_s: float, n: int, n_support_nodes: int | None = None) -> Grid:
+def make_grid(T: float, t_s: float, n: int, n_support_nodes: int | None = None,
+              n_knot_intervals: int | None = None) -> Grid:
     """Uniform output samples; flight nodes are the flight samples (so the rotational equations of
     motion hold exactly at every sample); support nodes are the support samples, or, if
-    ``n_support_nodes`` is given, that many uniform nodes (the equations of motion hold in support by
-    construction at any time, so the support nodes only carry the contact inequalities and the cost)."""
+    ``n_support_nodes`` is given, that many nodes (the equations of motion hold in support by
+    construction at any time, so the support nodes only carry the contact inequalities and the cost).
+
+    With ``n_knot_intervals`` (the support splines' knot intervals, uniform in time) those nodes
+    include every knot and split each knot interval uniformly, the ``n_support_nodes - 1`` node
+    intervals shared out as evenly as the count allows (the later knot intervals, towards push-off,
+    get the remainder).  Why the knots: between two knots every DOF is one cubic, so q, qd and qdd, and
+    with them the ground reaction wrench and the CoP, are smooth there; at a knot the third derivative
+    jumps and the CoP can turn a corner.  With uniform nodes that straddle the knots the optimum put
+    those corners between the nodes, where the contact rules are not imposed (measured on paper-normal,
+    20 uniform nodes, 7 knot intervals: the CoP up to 6.4 cm beyond its band between two nodes, right
+    after a knot; with 22 nodes, 3 per knot interval, 1.9 mm; with 23 uniform, 1.3 cm;
+    docs/gait-quality.md, "Support nodes on the knots")."""
     t = np.linspace(0.0, T, n)
     eps = 1e-9 * T
     sup = t[t <= t_s + eps]
     t_sup = sup if abs(sup[-1] - t_s) <= eps else np.append(sup, t_s)
     t_sup[-1] = t_s
     if n_support_nodes is not None:
-        t_sup = np.linspace(0.0, t_s, n_support_nodes)
+        t_sup = support_nodes(t_s, n_support_nodes, n_knot_intervals)
     t_fl = np.concatenate([[t_s], t[t > t_s + eps]])
     return Grid(T, t_s, T - t_s, t, t_sup, t_fl, t <= t_s + eps)
+
+
+def support_nodes(t_s: float, n_nodes: int, n_knot_intervals: int | None = None) -> np.ndarray:
+    """``n_nodes`` support node times on [0, t_s]: uniform, or (``n_knot_intervals`` given) every knot
+    of a uniform knot vector and each knot interval split uniformly (see :func:`make_grid`)."""
+    if n_knot_intervals is None:
+        return np.linspace(0.0, t_s, n_nodes)
+    k = n_knot_intervals
+    if n_nodes - 1 < k:
+        raise ValueError(f"{n_nodes} support nodes cannot hold the {k + 1} knots of {k} knot intervals")
+    per = np.full(k, (n_nodes - 1) // k)
+    per[k - (n_nodes - 1) % k:] += 1
+    knots = np.linspace(0.0, t_s, k + 1)
+    pts = [np.linspace(knots[i], knots[i + 1], per[i] + 1)[:-1] for i in range(k)]
+    out = np.concatenate(pts + [[t_s]])
+    out[0], out[-1] = 0.0, t_s
+    return out
 
 
 def _trapezoid_weights(t):
@@ -125,7 +154,7 @@ class Transcription:
                                       problem.backpack_kg)
         self.timing = problem.timing()
         self.grid = make_grid(self.timing.step_time_s, self.timing.support_time_s, o.n_samples,
-                              o.n_support_nodes)
+                              o.n_support_nodes, n_knot_intervals=o.n_ctrl_support - bspline.DEGREE)
         self.nq, self.nj = sk.nq, sk.nq - 6
         self.ns, self.nf = o.n_ctrl_support, o.n_ctrl_flight
         self.weight = sk.total_mass * 9.81

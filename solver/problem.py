@@ -40,6 +40,14 @@ class SolverOptions(BaseModel):
                              f"(the goniometric elbow range), got {v}")
         return v
 
+    @model_validator(mode="after")
+    def _nodes_hold_the_knots(self):
+        if self.n_support_nodes is not None and self.n_support_nodes < self.n_ctrl_support - 2:
+            raise ValueError(f"n_support_nodes must be at least n_ctrl_support - 2 = {self.n_ctrl_support - 2} "
+                             f"(a node on every knot of the support splines) and at most 201, got "
+                             f"{self.n_support_nodes}")
+        return self
+
     n_samples: int = Field(51, ge=51, le=201, description="uniform samples of the step (both ends); "
                            "every sample is a constraint node")
     n_ctrl_support: int = Field(10, ge=5, le=30, description="B-spline control points per DOF, support phase")
@@ -51,8 +59,11 @@ class SolverOptions(BaseModel):
     flight_continuation: bool = Field(True, description="with flight dynamics at every flight sample: "
                                       "first solve with them at n_ctrl_flight - 2 spread nodes, then the "
                                       "full problem from there (see solver.solve.solve)")
-    n_support_nodes: Optional[int] = Field(20, ge=8, le=201, description="contact-inequality/cost nodes "
-                                           "in support (None: every support sample)")
+    n_support_nodes: Optional[int] = Field(22, ge=8, le=201, description="contact-inequality/cost nodes "
+                                           "in support, on the support splines' knots and splitting each "
+                                           "knot interval uniformly (22 with the default 10 control points: "
+                                           "3 per knot interval); at least n_ctrl_support - 2, the knots "
+                                           "(None: every support sample)")
     threads: int = Field(1, ge=1, le=64, description="threads evaluating the node functions")
     max_iter: int = Field(1500, ge=1, le=20000)
     max_wall_time_s: float = Field(600.0, gt=0, le=7200)

@@ -138,14 +138,18 @@ SPRING_ALPHA_FOR_Y = "min-dual-infeas"
 # paper-backpack -1.6 %, paper-fullbody +0.1 %).  docs/gait-quality.md, "The swing foot skimmed the ground".
 SWING_CLEARANCE_PATH = 0.0
 
-# The full-body problem with the contact rules at every support sample (``n_support_nodes`` null) takes
-# its linear-spring path on this many support nodes.  Measured 2026-12-20 (paper-fullbody, cold): with the
-# path on every sample too, 17 iterations in the 600 s wall-time limit (a diverging first stage:
-# docs/gait-quality.md, "The CoP between the support nodes"); with the path on 20 nodes, Solve_Succeeded
-# in 90 iterations (25 + 65), ~1 min, the CoP in its band at every reported sample, cost +6.8 % over the
-# 20-node default.  lower26 keeps the every-sample path: from a 20-node path paper-normal's optimum
-# strayed 2.5 cm from the band between the samples (0.7 cm from its own path).
-EVERY_SAMPLE_PATH_NODES_FULL55 = 20
+# full55's linear-spring path runs on at most this many support nodes, whatever the requested problem's
+# (its every-sample contact rules, ``n_support_nodes`` null, or the default 22 on the splines' knots); the
+# requested problem then builds its own transcription and starts from the path's design.  Measured on
+# paper-fullbody, cold: with the path on every sample, 17 iterations in the 600 s wall-time limit (a
+# diverging first stage: docs/gait-quality.md, "The CoP between the support nodes"); on 22 knot-aligned
+# nodes the path diverged the same way (2026-12-21: the dual infeasibility 2e2 -> 2e9, lg(rg) 8, 25
+# iterations in 138 s against 12 s); paper-fullbody still converged, but in 102 iterations and 207 s.  With
+# the path on 20 nodes: 71 iterations (25 + 46), 63 s, on the same host.  On every sample: Solve_Succeeded in 90 iterations
+# (25 + 65, 2026-12-20, 20 uniform nodes), the CoP in its band at every reported sample.  lower26 keeps
+# the requested grid for its path: from a 20-node path paper-normal's every-sample optimum strayed 2.5 cm
+# from the band between the samples (0.7 cm from its own path).
+PATH_NODES_FULL55 = 20
 
 # what ``solver.stages`` reports of each stage
 _STAGE_KEYS = ("status", "iterations", "objective", "max_constraint_violation", "build_time_s", "solve_time_s")
@@ -233,10 +237,12 @@ def _warn_gait(sol: Solution) -> Solution:
       and sizes (docs/gait-quality.md); the result says so rather than passing it off as a runner's gait.
     * The CoP more than ``COP_WARN_M`` outside its band around the rolling contact line at a reported
       sample (``checks.max_cop_outside_band_m_samples``).  The contact rules hold at the support nodes;
-      between them the optimum moves the CoP towards the ankle, behind the ball, where the sole is off the
-      ground (measured 2026-12-20 on paper-normal: up to 6.5 cm behind the ball with the heel 3 cm up), a
-      ground force no foot can apply, which saves 8 % of the torque cost (docs/gait-quality.md,
-      "The CoP between the support nodes").  ``n_support_nodes`` null imposes the rules at every sample.
+      between them the optimum can move the CoP towards the ankle, behind the ball, where the sole is off
+      the ground, a ground force no foot can apply (measured 2026-12-20 on paper-normal with 20 uniform
+      nodes: up to 6.5 cm behind the ball with the heel 3 cm up, docs/gait-quality.md, "The CoP between
+      the support nodes").  The nodes on the splines' knots hold it within 2 mm on the lower-body presets;
+      the 5 m/s cases without a pack still stray 1.4 cm ("Support nodes on the knots").  More nodes per
+      knot interval, or ``n_support_nodes`` null (every sample), hold it closer.
     * A foot point more than ``PENETRATION_WARN_M`` under the ground on the fine grid
       (``checks.min_clearance_m_fine_grid``): the clearance rows hold at the nodes only; between them the
       defaults dip 0.3-0.6 mm (the push-off toe just after take-off; docs/gait-quality.md, "The swing foot
@@ -255,7 +261,7 @@ def _warn_gait(sol: Solution) -> Solution:
         nodes = "every support sample" if o.n_support_nodes is None else f"the {o.n_support_nodes} support nodes"
         warn.append(f"CoP outside its band: up to {100 * out:.1f} cm beyond +-{100 * o.cop_band_m:.0f} cm around "
                     f"the rolling contact line at the reported samples (the contact rules hold at {nodes}; "
-                    f"n_support_nodes null imposes them at every sample; "
+                    f"more n_support_nodes per knot interval, or null for every sample, hold it closer; "
                     f"checks.max_cop_outside_band_m_samples)")
     low = c.get("min_clearance_m_fine_grid")
     if low is not None and low < -PENETRATION_WARN_M:
@@ -274,8 +280,8 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
     flight continuation's first stage), at most ``SPRING_PATH_MAX_ITER`` Ipopt iterations: it is a path into
     the basin, not a solution (its status is usually Maximum_Iterations_Exceeded, and that is fine).
     Stage 2: the requested problem, from stage 1's iterate, with the remaining budget.  The mid-swing
-    clearance (``swing_clearance_m``) holds in stage 2 only (``SWING_CLEARANCE_PATH``); full55's every-sample
-    contact rules too (``EVERY_SAMPLE_PATH_NODES_FULL55``: the path on 20 support nodes).
+    clearance (``swing_clearance_m``) holds in stage 2 only (``SWING_CLEARANCE_PATH``); full55's path runs on
+    at most ``PATH_NODES_FULL55`` (20) support nodes, whatever the requested grid.
 
     Measured 2026-12-19 (docs/gait-quality.md), limits 18 / 15 deg: from the cold guess, paper-backpack
     converged to a stiff-legged swing (knee 21 deg) at 0.0081; started from linear-spring iterates, to a
@@ -289,8 +295,8 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
     t0 = time.perf_counter()
     every = o.flight_continuation and o.n_flight_dynamics_nodes is None
     nodes0 = o.n_support_nodes
-    if nodes0 is None and problem.model == "full55":
-        nodes0 = EVERY_SAMPLE_PATH_NODES_FULL55
+    if problem.model == "full55" and (nodes0 is None or nodes0 > PATH_NODES_FULL55):
+        nodes0 = PATH_NODES_FULL55
     p0 = problem.model_copy(update={"options": o.model_copy(update={
         "stance_spring_limit_knee_deg": None, "stance_spring_limit_ankle_deg": None,
         "swing_clearance_m": SWING_CLEARANCE_PATH,   # the path lets the swing foot skim the ground

@@ -8,7 +8,7 @@ import pytest
 
 from solver.ocp import Transcription
 from solver.problem import RunningProblem
-from solver.solve import EVERY_SAMPLE_PATH_NODES_FULL55, SPRING_PATH_MAX_ITER, solve
+from solver.solve import PATH_NODES_FULL55, SPRING_PATH_MAX_ITER, solve
 from conftest import knee_range, result_generalized_forces
 
 
@@ -137,8 +137,8 @@ def test_no_foot_point_under_the_ground_and_the_swing_foot_clears_it(solved):
 @pytest.mark.parametrize("preset", [
     pytest.param("paper-normal", marks=pytest.mark.xfail(strict=True, reason=(
         "known gait-quality gap (issue 2): with the strain-limited stance springs the stance knee peaks "
-        "at 51 deg (human running ~40-45 deg), with a 68 deg swing (2026-12-20, with the 1 cm swing "
-        "clearance); linear springs crouched it to 75 deg; "
+        "at 51 deg (human running ~40-45 deg), with an 86 deg swing (2026-12-21, 22 support nodes on the "
+        "knots; 68 deg with 20 uniform); linear springs crouched it to 75 deg; "
         "without springs the gait goes stiff-legged (stance knee < 17 deg, 3.6 BW)"))),
     "paper-backpack",
 ])
@@ -151,12 +151,27 @@ def test_knee_angles_in_the_published_human_range(preset):
 
 
 @pytest.mark.slow
+def test_cop_stays_under_the_foot_between_the_support_nodes(solved):
+    """The contact rules are imposed at the support nodes only, which include every knot of the support
+    splines (solver.ocp.make_grid).  Between two knots every DOF is one cubic, so the CoP is smooth there
+    and cannot stray far between nodes: on a grid 10x finer than the nodes, and at every reported sample,
+    it lies within 5 mm (a quarter of the +-2 cm band) of its band around the rolling contact line and
+    inside the foot's width, and no result warns of it.  With 20 uniform nodes, which straddled the
+    knots, paper-normal's CoP strayed 6.4 cm, under a part of the sole 1-2 cm off the ground."""
+    d = solved[1]
+    c = d["checks"]
+    assert c["max_cop_outside_band_m_fine_grid"] <= 0.005
+    assert c["max_cop_outside_band_m_samples"] <= 0.005
+    assert not any(w.startswith("CoP") for w in d["solver"].get("warnings", []))
+
+
+@pytest.mark.slow
 def test_contact_rules_at_every_support_sample_keep_the_reported_cop_in_its_band():
     """With ``n_support_nodes=None`` the support nodes are the reported samples, so the CoP rules
     (band around the rolling contact line, lateral limits) hold at every sample the result reports:
     ``checks.max_cop_outside_band_m_samples`` is zero to the constraint tolerance (1e-7 BW m over a
-    vertical force of >= 0.05 BW: 2e-6 m).  With the default 20 nodes the same check reports how far
-    the CoP strays between nodes, which the fine grid bounds from above at the nodes' resolution."""
+    vertical force of >= 0.05 BW: 2e-6 m).  Between the samples, which straddle the splines' knots, the
+    fine grid finds the CoP beyond its band by a fraction of the band."""
     p = RunningProblem.preset("paper-normal")
     p = p.model_copy(update={"options": p.options.model_copy(update={"n_support_nodes": None})})
     d = solve(p).to_dict()
@@ -165,14 +180,12 @@ def test_contact_rules_at_every_support_sample_keep_the_reported_cop_in_its_band
     assert c["max_cop_outside_band_m_samples"] <= 1e-5
     # between the samples the CoP leaves the band by no more than a fraction of the 2 cm band
     assert c["max_cop_outside_band_m_fine_grid"] <= 0.01
-    default = _solved("paper-normal")[1]["checks"]
-    assert c["max_cop_outside_band_m_fine_grid"] < default["max_cop_outside_band_m_fine_grid"]
 
 
 @pytest.mark.slow
 def test_full_body_contact_rules_at_every_support_sample():
     """paper-fullbody with ``n_support_nodes`` null: the linear-spring path runs on 20 support nodes
-    (``EVERY_SAMPLE_PATH_NODES_FULL55``; with the path on every sample it diverged, 17 iterations in the
+    (``PATH_NODES_FULL55``, as for the default grid; with the path on every sample it diverged, 17 iterations in the
     600 s limit), the requested problem on every support sample.  It converges, and its CoP is in its band
     at every reported sample (to the constraint tolerance, as in the test above)."""
     p = RunningProblem.preset("paper-fullbody")
@@ -180,7 +193,7 @@ def test_full_body_contact_rules_at_every_support_sample():
     d = solve(p).to_dict()
     sv = d["solver"]
     assert sv["status"] == "Solve_Succeeded" and sv["max_constraint_violation"] <= 1e-6, sv["status"]
-    assert [s["n_support_nodes"] for s in sv["stages"]] == [EVERY_SAMPLE_PATH_NODES_FULL55, None]
+    assert [s["n_support_nodes"] for s in sv["stages"]] == [PATH_NODES_FULL55, None]
     assert d["checks"]["max_cop_outside_band_m_samples"] <= 1e-5
     assert not any(w.startswith("CoP") for w in sv.get("warnings", []))
     assert 1.5 <= d["checks"]["peak_vertical_grf_bw"] <= 3.0

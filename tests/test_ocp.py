@@ -13,8 +13,8 @@ import pytest
 
 from conftest import S_MIRROR, pin_generalized_forces, pin_model
 from solver.model import GRAVITY
-from solver.ocp import Transcription, make_grid
-from solver.problem import RunningProblem
+from solver.ocp import Transcription, make_grid, support_nodes
+from solver.problem import RunningProblem, SolverOptions
 
 PRM = np.array([0.1, 0.09, 0.05])          # u_ref, z0, psi0
 N_STATES = 5
@@ -315,6 +315,37 @@ def test_grid(T, t_s, n):
     assert all(np.min(np.abs(gr.t - t)) <= eps for t in nodes if t != t_s)  # and nothing else
     np.testing.assert_array_equal(gr.sample_in_support, gr.t <= t_s + eps)
     assert len(gr.t_sup) + len(gr.t_fl) == n + 1 + (0 if np.any(np.abs(gr.t - t_s) <= eps) else 1)
+
+
+@pytest.mark.parametrize("n_nodes, k", [(22, 7), (20, 7), (8, 7), (8, 2), (29, 7), (201, 27)])
+def test_support_nodes_hold_every_knot_and_split_each_knot_interval_evenly(n_nodes, k):
+    """The support nodes include the k + 1 knots of a uniform knot vector (so no node interval straddles
+    a knot, where the third derivative of every DOF jumps), split every knot interval uniformly, and
+    share the node intervals out as evenly as the count allows."""
+    t_s = 0.301225
+    t = support_nodes(t_s, n_nodes, k)
+    assert len(t) == n_nodes and t[0] == 0.0 and t[-1] == t_s and np.all(np.diff(t) > 0)
+    knots = np.linspace(0.0, t_s, k + 1)
+    at = [int(np.argmin(np.abs(t - kn))) for kn in knots]
+    np.testing.assert_allclose(t[at], knots, rtol=0, atol=1e-15)
+    per = np.diff(at)
+    assert per.sum() == n_nodes - 1 and per.max() - per.min() <= 1
+    for i in range(k):
+        np.testing.assert_allclose(np.diff(t[at[i]:at[i + 1] + 1]), t_s / k / per[i], rtol=1e-9)
+
+
+def test_the_transcription_puts_a_support_node_on_every_knot_of_the_support_splines(tr):
+    """paper-normal's support splines (10 control points: 7 knot intervals) and its 22 support nodes."""
+    t_s = tr.grid.t_s
+    knots = np.unique(tr.knots_s) * t_s
+    assert len(knots) == 8 and len(tr.grid.t_sup) == 22       # 3 node intervals per knot interval
+    assert all(np.min(np.abs(tr.grid.t_sup - kn)) < 1e-12 for kn in knots)
+
+
+def test_fewer_support_nodes_than_knots_are_rejected_naming_the_field():
+    with pytest.raises(ValueError, match="n_support_nodes must be at least n_ctrl_support - 2 = 13"):
+        SolverOptions(n_ctrl_support=15, n_support_nodes=12)
+    SolverOptions(n_ctrl_support=15, n_support_nodes=13)     # 13 knots, one node on each
 
 
 def test_strain_limited_stance_spring_is_the_linear_one_at_small_deflection_and_bounded_beyond():

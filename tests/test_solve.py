@@ -98,7 +98,7 @@ def test_gait_audit_finds_a_bound_and_warns_of_a_stiff_swing_and_a_stray_cop():
     assert "warnings" not in _warn_gait(sol(45.0, 70.0, cop=COP_WARN_M * 0.99)).data["solver"]
     w = _warn_gait(sol(45.0, 70.0, cop=0.0304)).data["solver"]["warnings"]
     assert len(w) == 1 and w[0].startswith("CoP outside its band: up to 3.0 cm beyond +-2 cm")
-    assert "the 20 support nodes" in w[0]
+    assert "the 22 support nodes" in w[0]
     assert len(_warn_gait(sol(45.0, 40.0, cop=0.02)).data["solver"]["warnings"]) == 2
     # a foot point more than PENETRATION_WARN_M (1 mm) under the ground between the nodes: said, with the depth
     assert "warnings" not in _warn_gait(sol(45.0, 70.0, low=-PENETRATION_WARN_M * 0.99)).data["solver"]
@@ -179,6 +179,7 @@ def test_second_stage_start_is_measured_where_ipopt_starts(linear_spring_solve):
     (["--speed-mps", "2", "--flight-time-s", "0.5"], "support_time_s"),  # flight leaves too short a support
     (["--n-samples", "1000000"], "n_samples"),
     (["--swing-clearance-m", "0.2"], "swing_clearance_m"),   # at most 5 cm
+    (["--n-ctrl-support", "30", "--n-support-nodes", "20"], "n_support_nodes"),  # fewer than the 28 knots
 ])
 def test_cli_rejects_bad_input_naming_the_field(argv, field, capsys, tmp_path):
     code = cli_main(["solve", *argv, "--out", str(tmp_path / "r.json")])
