@@ -143,12 +143,13 @@ SWING_CLEARANCE_PATH = 0.0
 # requested problem then builds its own transcription and starts from the path's design.  Measured on
 # paper-fullbody, cold: with the path on every sample, 17 iterations in the 600 s wall-time limit (a
 # diverging first stage: docs/gait-quality.md, "The CoP between the support nodes"); on 22 knot-aligned
-# nodes the path diverged the same way (2026-12-21: the dual infeasibility 2e2 -> 2e9, lg(rg) 8, 25
-# iterations in 138 s against 12 s); paper-fullbody still converged, but in 102 iterations and 207 s.  With
-# the path on 20 nodes: 71 iterations (25 + 46), 63 s, on the same host.  On every sample: Solve_Succeeded in 90 iterations
-# (25 + 65, 2026-12-20, 20 uniform nodes), the CoP in its band at every reported sample.  lower26 keeps
-# the requested grid for its path: from a 20-node path paper-normal's every-sample optimum strayed 2.5 cm
-# from the band between the samples (0.7 cm from its own path).
+# nodes the path diverged the same way (2026-12-21: the dual infeasibility 2e2 -> 2e9, lg(rg) 8, its 25
+# iterations in 138 s against 12 s), and paper-fullbody took 102 iterations in 207 s.  With the path on 20
+# nodes: 71 iterations (25 + 46), 31.6 s idle against the 20-uniform-node code's 100 and 53.3 s
+# (bench/RESULTS.md).  On every sample: 90 iterations (25 + 65, 2026-12-20), the CoP in its band at every
+# reported sample.  lower26 keeps its path on the requested grid: a 20-node path lost on the robustness
+# grid (two stiff-legged swings, four CoP warnings), and from one paper-normal's every-sample optimum
+# strayed 2.5 cm from the band between the samples (0.7 cm from its own path).
 PATH_NODES_FULL55 = 20
 
 # what ``solver.stages`` reports of each stage
