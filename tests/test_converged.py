@@ -189,10 +189,16 @@ def test_full_body_contact_rules_at_every_support_sample():
     600 s limit), the requested problem on every support sample.  It converges, and its CoP is in its band
     at every reported sample (to the constraint tolerance, as in the test above)."""
     p = RunningProblem.preset("paper-fullbody")
-    p = p.model_copy(update={"options": p.options.model_copy(update={"n_support_nodes": None})})
+    # the suite's solves run in CasADi's virtual machine (the cache of compiled code is the session's own,
+    # tests/conftest.py): alone this solve took 107-124 s (97 iterations, 2026-12-21), but in one full
+    # suite on the same host it ran into the default 600 s wall-time limit, cause not found; the limit is
+    # a budget here, not a speed test
+    p = p.model_copy(update={"options": p.options.model_copy(update={"n_support_nodes": None,
+                                                                     "max_wall_time_s": 1800.0})})
     d = solve(p).to_dict()
     sv = d["solver"]
-    assert sv["status"] == "Solve_Succeeded" and sv["max_constraint_violation"] <= 1e-6, sv["status"]
+    assert sv["status"] == "Solve_Succeeded" and sv["max_constraint_violation"] <= 1e-6, (
+        sv["status"], sv["iterations"], sv.get("stages"))
     assert [s["n_support_nodes"] for s in sv["stages"]] == [PATH_NODES_FULL55, None]
     assert d["checks"]["max_cop_outside_band_m_samples"] <= 1e-5
     assert not any(w.startswith("CoP") for w in sv.get("warnings", []))
