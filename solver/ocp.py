@@ -154,7 +154,8 @@ class Transcription:
                                       problem.backpack_kg)
         self.timing = problem.timing()
         self.grid = make_grid(self.timing.step_time_s, self.timing.support_time_s, o.n_samples,
-                              o.n_support_nodes, n_knot_intervals=o.n_ctrl_support - bspline.DEGREE)
+                              o.n_support_nodes, n_knot_intervals=(o.n_ctrl_support - bspline.DEGREE
+                                                                    if o.support_nodes_on_knots else None))
         self.nq, self.nj = sk.nq, sk.nq - 6
         self.ns, self.nf = o.n_ctrl_support, o.n_ctrl_flight
         self.weight = sk.total_mass * 9.81

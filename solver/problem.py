@@ -42,7 +42,8 @@ class SolverOptions(BaseModel):
 
     @model_validator(mode="after")
     def _nodes_hold_the_knots(self):
-        if self.n_support_nodes is not None and self.n_support_nodes < self.n_ctrl_support - 2:
+        if (self.support_nodes_on_knots and self.n_support_nodes is not None
+                and self.n_support_nodes < self.n_ctrl_support - 2):
             raise ValueError(f"n_support_nodes must be at least n_ctrl_support - 2 = {self.n_ctrl_support - 2} "
                              f"(a node on every knot of the support splines) and at most 201, got "
                              f"{self.n_support_nodes}")
@@ -64,6 +65,9 @@ class SolverOptions(BaseModel):
                                            "knot interval uniformly (22 with the default 10 control points: "
                                            "3 per knot interval); at least n_ctrl_support - 2, the knots "
                                            "(None: every support sample)")
+    support_nodes_on_knots: bool = Field(True, description="the n_support_nodes on the support splines' "
+                                         "knots (the default since formulation 2026-12-21.1); false: uniform "
+                                         "nodes, the placement before it (full55's linear-spring path uses them)")
     threads: int = Field(1, ge=1, le=64, description="threads evaluating the node functions")
     max_iter: int = Field(1500, ge=1, le=20000)
     max_wall_time_s: float = Field(600.0, gt=0, le=7200)

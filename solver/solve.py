@@ -295,13 +295,13 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
     o = problem.options
     t0 = time.perf_counter()
     every = o.flight_continuation and o.n_flight_dynamics_nodes is None
-    nodes0 = o.n_support_nodes
-    if problem.model == "full55" and (nodes0 is None or nodes0 > PATH_NODES_FULL55):
-        nodes0 = PATH_NODES_FULL55
+    nodes0, knots0 = o.n_support_nodes, o.support_nodes_on_knots
+    if problem.model == "full55" and (nodes0 is None or nodes0 >= PATH_NODES_FULL55):
+        nodes0, knots0 = PATH_NODES_FULL55, False
     p0 = problem.model_copy(update={"options": o.model_copy(update={
         "stance_spring_limit_knee_deg": None, "stance_spring_limit_ankle_deg": None,
         "swing_clearance_m": SWING_CLEARANCE_PATH,   # the path lets the swing foot skim the ground
-        "n_support_nodes": nodes0,
+        "n_support_nodes": nodes0, "support_nodes_on_knots": knots0,
         "n_flight_dynamics_nodes": _spread_flight_nodes(o) if every else o.n_flight_dynamics_nodes,
         "max_iter": min(SPRING_PATH_MAX_ITER, o.max_iter)})})
     ipopt = {"ipopt.alpha_for_y": SPRING_ALPHA_FOR_Y}
@@ -311,7 +311,8 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
     if s0.status == "User_Requested_Stop" or "design" not in s0.data:
         return s0
     stage1 = _stage(s0, n_flight_dynamics_nodes=p0.options.n_flight_dynamics_nodes, stance_spring_limits_deg=None,
-                    alpha_for_y=SPRING_ALPHA_FOR_Y, swing_clearance_m=SWING_CLEARANCE_PATH, n_support_nodes=nodes0)
+                    alpha_for_y=SPRING_ALPHA_FOR_Y, swing_clearance_m=SWING_CLEARANCE_PATH, n_support_nodes=nodes0,
+                    support_nodes_on_knots=knots0)
     n0 = s0.iterations
     left = o.max_wall_time_s - (time.perf_counter() - t0)
     if left <= 1.0 or n0 >= o.max_iter:   # the budget is for both stages: the path's iterate is no answer
@@ -323,11 +324,12 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
                                                                      "max_iter": o.max_iter - n0})})
     # the node functions are reused when the grid is the same; else stage 2 starts from stage 1's design
     s1 = _solve_once(p1, _after(progress, n0), s0.data, should_stop,
-                     reuse=tr0 if nodes0 == o.n_support_nodes else None, ipopt=ipopt)[0]
+                     reuse=tr0 if (nodes0, knots0) == (o.n_support_nodes, o.support_nodes_on_knots) else None,
+                     ipopt=ipopt)[0]
     stage2 = _stage(s1, n_flight_dynamics_nodes=o.n_flight_dynamics_nodes,
                     stance_spring_limits_deg=[o.stance_spring_limit_knee_deg, o.stance_spring_limit_ankle_deg],
                     alpha_for_y=SPRING_ALPHA_FOR_Y, swing_clearance_m=o.swing_clearance_m,
-                    n_support_nodes=o.n_support_nodes)
+                    n_support_nodes=o.n_support_nodes, support_nodes_on_knots=o.support_nodes_on_knots)
     return _chained(problem, s1, s0, s1, [stage1, stage2])
 
 

@@ -184,22 +184,24 @@ def test_contact_rules_at_every_support_sample_keep_the_reported_cop_in_its_band
 
 @pytest.mark.slow
 def test_full_body_contact_rules_at_every_support_sample():
-    """paper-fullbody with ``n_support_nodes`` null: the linear-spring path runs on 20 support nodes
+    """paper-fullbody with ``n_support_nodes`` null: the linear-spring path runs on 20 uniform support nodes
     (``PATH_NODES_FULL55``, as for the default grid; with the path on every sample it diverged, 17 iterations in the
     600 s limit), the requested problem on every support sample.  It converges, and its CoP is in its band
     at every reported sample (to the constraint tolerance, as in the test above)."""
     p = RunningProblem.preset("paper-fullbody")
     # the suite's solves run in CasADi's virtual machine (the cache of compiled code is the session's own,
-    # tests/conftest.py): alone this solve took 107-124 s (97 iterations, 2026-12-21), but in one full
-    # suite on the same host it ran into the default 600 s wall-time limit, cause not found; the limit is
-    # a budget here, not a speed test
+    # tests/conftest.py).  With the path on 20 knot-aligned nodes this solve took 107-124 s alone, but in a
+    # full suite its path diverged (MUMPS refactoring at every step) into the 600 s limit: the same path
+    # is rounding-sensitive.  On 20 uniform nodes (the path since) it is the solve of 2026-12-20, which
+    # passed every suite.  The limit is a budget here, not a speed test
     p = p.model_copy(update={"options": p.options.model_copy(update={"n_support_nodes": None,
                                                                      "max_wall_time_s": 1800.0})})
     d = solve(p).to_dict()
     sv = d["solver"]
     assert sv["status"] == "Solve_Succeeded" and sv["max_constraint_violation"] <= 1e-6, (
         sv["status"], sv["iterations"], sv.get("stages"))
-    assert [s["n_support_nodes"] for s in sv["stages"]] == [PATH_NODES_FULL55, None]
+    assert [(s["n_support_nodes"], s["support_nodes_on_knots"]) for s in sv["stages"]] == [
+        (PATH_NODES_FULL55, False), (None, True)]
     assert d["checks"]["max_cop_outside_band_m_samples"] <= 1e-5
     assert not any(w.startswith("CoP") for w in sv.get("warnings", []))
     assert 1.5 <= d["checks"]["peak_vertical_grf_bw"] <= 3.0

@@ -346,6 +346,9 @@ def test_fewer_support_nodes_than_knots_are_rejected_naming_the_field():
     with pytest.raises(ValueError, match="n_support_nodes must be at least n_ctrl_support - 2 = 13"):
         SolverOptions(n_ctrl_support=15, n_support_nodes=12)
     SolverOptions(n_ctrl_support=15, n_support_nodes=13)     # 13 knots, one node on each
+    # uniform nodes (the placement before formulation 2026-12-21.1) need not hold the knots
+    SolverOptions(n_ctrl_support=15, n_support_nodes=12, support_nodes_on_knots=False)
+    np.testing.assert_allclose(make_grid(0.4, 0.3, 51, 20).t_sup, np.linspace(0.0, 0.3, 20))
 
 
 def test_strain_limited_stance_spring_is_the_linear_one_at_small_deflection_and_bounded_beyond():
