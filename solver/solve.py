@@ -138,18 +138,19 @@ SPRING_ALPHA_FOR_Y = "min-dual-infeas"
 # paper-backpack -1.6 %, paper-fullbody +0.1 %).  docs/gait-quality.md, "The swing foot skimmed the ground".
 SWING_CLEARANCE_PATH = 0.0
 
-# full55's linear-spring path runs on at most this many support nodes, whatever the requested problem's
-# (its every-sample contact rules, ``n_support_nodes`` null, or the default 22 on the splines' knots); the
-# requested problem then builds its own transcription and starts from the path's design.  Measured on
-# paper-fullbody, cold: with the path on every sample, 17 iterations in the 600 s wall-time limit (a
-# diverging first stage: docs/gait-quality.md, "The CoP between the support nodes"); on 22 knot-aligned
-# nodes the path diverged the same way (2026-12-21: the dual infeasibility 2e2 -> 2e9, lg(rg) 8, its 25
-# iterations in 138 s against 12 s), and paper-fullbody took 102 iterations in 207 s.  With the path on 20
-# nodes: 71 iterations (25 + 46), 31.6 s idle against the 20-uniform-node code's 100 and 53.3 s
-# (bench/RESULTS.md).  On every sample: 90 iterations (25 + 65, 2026-12-20), the CoP in its band at every
-# reported sample.  lower26 keeps its path on the requested grid: a 20-node path lost on the robustness
-# grid (two stiff-legged swings, four CoP warnings), and from one paper-normal's every-sample optimum
-# strayed 2.5 cm from the band between the samples (0.7 cm from its own path).
+# full55's linear-spring path runs on this many *uniform* support nodes (``support_nodes_on_knots`` false:
+# the placement of 2026-12-20) whenever the requested problem has at least as many (the default 22 on the
+# splines' knots, or every sample, ``n_support_nodes`` null); the requested problem then builds its own
+# transcription and starts from the path's design.  The path is rounding-sensitive, measured on
+# paper-fullbody, cold: on every sample it diverged (17 iterations in the 600 s wall-time limit;
+# docs/gait-quality.md, "The CoP between the support nodes"); on 22 knot-aligned nodes it diverged the same
+# way (2026-12-21: the dual infeasibility 2e2 -> 2e9, lg(rg) 8, its 25 iterations in 138 s against 12 s);
+# on 20 knot-aligned nodes it converged alone but diverged inside one fresh-clone test suite.  On 20 uniform
+# nodes it is the path every solve of 2026-12-20 took, suites included: the default paper-fullbody then
+# takes 80 iterations (25 + 55; CoP 2.8 mm beyond its band on the fine grid), every sample 90 (25 + 65).
+# lower26 keeps its path on the requested grid: a 20-node path lost on the robustness grid (two
+# stiff-legged swings, four CoP warnings), and from one paper-normal's every-sample optimum strayed 2.5 cm
+# from the band between the samples (0.7 cm from its own path).
 PATH_NODES_FULL55 = 20
 
 # what ``solver.stages`` reports of each stage
@@ -282,7 +283,7 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
     the basin, not a solution (its status is usually Maximum_Iterations_Exceeded, and that is fine).
     Stage 2: the requested problem, from stage 1's iterate, with the remaining budget.  The mid-swing
     clearance (``swing_clearance_m``) holds in stage 2 only (``SWING_CLEARANCE_PATH``); full55's path runs on
-    at most ``PATH_NODES_FULL55`` (20) support nodes, whatever the requested grid.
+    ``PATH_NODES_FULL55`` (20) uniform support nodes when the requested problem has as many or more.
 
     Measured 2026-12-19 (docs/gait-quality.md), limits 18 / 15 deg: from the cold guess, paper-backpack
     converged to a stiff-legged swing (knee 21 deg) at 0.0081; started from linear-spring iterates, to a
