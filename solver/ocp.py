@@ -136,6 +136,20 @@ def support_nodes(t_s: float, n_nodes: int, n_knot_intervals: int | None = None)
     return out
 
 
+def _uniform_knot_intervals(n_ctrl: int) -> int:
+    """The knot intervals of the support splines' own knot vector (``bspline.clamped_knots(n_ctrl)``, as
+    the transcription builds them), which must be uniform: :func:`support_nodes` places the nodes on
+    ``linspace(0, t_s, k + 1)``, the same knots within rounding (1 ulp), and that arithmetic is kept
+    because the solves are rounding-sensitive (2026-12-22: the knot times as ``t_s * u`` instead, 1 ulp
+    apart, moved one robustness case from a flexed to a stiff-legged swing at +55 % cost; bench/RESULTS.md).
+    Knots with breakpoints would need nodes placed on them; this refuses them rather than drift."""
+    u = np.unique(bspline.clamped_knots(n_ctrl))
+    k = len(u) - 1
+    if not np.allclose(np.diff(u), 1.0 / k, rtol=0, atol=1e-12):
+        raise ValueError("the support nodes on the knots need uniform knots")
+    return k
+
+
 def _trapezoid_weights(t):
     w = np.zeros(len(t))
     d = np.diff(t)
@@ -154,7 +168,7 @@ class Transcription:
                                       problem.backpack_kg)
         self.timing = problem.timing()
         self.grid = make_grid(self.timing.step_time_s, self.timing.support_time_s, o.n_samples,
-                              o.n_support_nodes, n_knot_intervals=(o.n_ctrl_support - bspline.DEGREE
+                              o.n_support_nodes, n_knot_intervals=(_uniform_knot_intervals(o.n_ctrl_support)
                                                                     if o.support_nodes_on_knots else None))
         self.nq, self.nj = sk.nq, sk.nq - 6
         self.ns, self.nf = o.n_ctrl_support, o.n_ctrl_flight
