@@ -73,7 +73,13 @@ def main():
                     continue
                 r = solve(p).data
                 s, c = r["solver"], r["checks"]
-                rows.append(f"| {v} | {pk} | {h} | {s['status']} | {s['iterations']} | "
+                # a stiff-legged first optimum was solved again from a shorter path (solver.attempts)
+                second = ""
+                if s.get("attempts"):
+                    first, again = s["attempts"]
+                    kept = "second path kept" if again.get("chosen") else f"second path {again.get('objective')}"
+                    second = f" (stiff at {first['objective']:.6f}; {kept})"
+                rows.append(f"| {v} | {pk} | {h} | {s['status']}{second} | {s['iterations']} | "
                             f"{s['build_time_s'] + s['solve_time_s']:.1f} | {s['objective']:.6f} | "
                             f"{c['peak_vertical_grf_bw']:.2f} | {c['vertical_impulse_ratio']:.4f} | {_flight(s)} | "
                             f"{c['max_flight_rotational_residual_bw_m_fine_grid']:.1e} | {_knees(c)} | "

@@ -100,9 +100,22 @@ class Solution:
     build_time_s: float
     solve_time_s: float
     data: dict = field(repr=False)
+    # a stage whose result may only be needed as the next stage's start holds its design and solver
+    # numbers, and this to compute the rest (trajectory, stride, checks) if it is returned after all
+    pending: Optional[Callable[[], dict]] = field(default=None, repr=False)
 
     def to_dict(self) -> dict:
         return self.data
+
+    def complete(self) -> "Solution":
+        """Compute what a deferred stage left out (see ``_solve_once``'s ``defer_result``); its request
+        and solver numbers stay."""
+        if self.pending is not None:
+            keep = {k: self.data[k] for k in ("request", "solver") if k in self.data}
+            self.data.update(self.pending())
+            self.data.update(keep)
+            self.pending = None
+        return self
 
 
 def _lists(a):
@@ -126,6 +139,18 @@ SPRING_PATH_MAX_ITER = 25
 # flexed beyond the stance peak (15 before; 2 m/s 20 kg 1.60 m went from 16 to 74 deg at a third less
 # cost).  Only in the second stage: 1814 iterations.
 SPRING_ALPHA_FOR_Y = "min-dual-infeas"
+
+# A converged gait that swings stiff-legged (the swing knee's peak no higher than the stance knee's) is
+# solved once more from a path stopped after this many iterations, and the cheaper converged result is
+# kept (_second_path_if_stiff).  Which local optimum a solve reaches is rounding-sensitive: on 2026-12-22's
+# AMD host the unchanged code swung stiff-legged in two robustness cases that had flexed swings the day
+# before on another host, and moving the support nodes by 1 ulp turned 2 m/s 20 kg 1.60 m from 0.004655
+# (swing 64 deg) into 0.007237 (21 deg).  The stiff optima were the dearer ones each time, so the cost
+# chooses: with the path at 15 iterations, 3 m/s 20 kg 1.90 m went from 0.016609 (swing 22 deg) to 0.016383
+# (58 deg), 4 m/s 0 kg 1.90 m from 0.034752 (41) to 0.033771 (76), 3 m/s 0 kg 1.60 m (1-ulp nodes) from
+# 0.017620 (30) to 0.017524 (56); 2 m/s 20 kg 1.60 m (1-ulp nodes) stayed stiff with 15, 20 or 35
+# (0.0071-0.0072).  bench/ROBUSTNESS.md.
+STIFF_SWING_PATH_MAX_ITER = 15
 
 # The mid-swing clearance (``SolverOptions.swing_clearance_m``) is imposed in the requested problem only,
 # not on the spring continuation's linear-spring path (stage 1 holds the swing foot >= 0).  Measured
@@ -222,12 +247,65 @@ def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]
 
     With strain-limited stance springs (the default) and no warm start, a 25-iteration linear-spring
     path comes first and the requested problem starts from its iterate (:func:`_solve_spring_continuation`).
+    If that converges to a stiff-legged swing, the problem is solved once more from a 15-iteration path
+    and the cheaper converged optimum is returned (:func:`_second_path_if_stiff`, ``solver.attempts``).
     """
     o = problem.options
     limited = o.stance_spring_limit_knee_deg is not None or o.stance_spring_limit_ankle_deg is not None
     if limited and warm_start is None and o.stance_spring_nm_per_rad_per_kg > 0:
-        return _warn_gait(_solve_spring_continuation(problem, progress, should_stop))
+        t0 = time.perf_counter()
+        first = _solve_spring_continuation(problem, progress, should_stop)
+        return _warn_gait(_second_path_if_stiff(problem, first, progress, should_stop, t0))
     return _warn_gait(_solve_flight_continuation(problem, progress, warm_start, should_stop))
+
+
+def _stiff_swing(sol: Solution) -> bool:
+    """The converged gait's swing knee flexes no more than its stance knee (``checks.knee_deg``)."""
+    k = sol.data.get("checks", {}).get("knee_deg")
+    return bool(k) and k["swing_max"] <= k["stance_max"]
+
+
+def _attempt(sol: Solution, path_max_iter: int) -> dict:
+    """One entry of ``solver.attempts``."""
+    k = sol.data.get("checks", {}).get("knee_deg") or {}
+    return {"path_max_iter": path_max_iter, "status": sol.status, "iterations": sol.iterations,
+            "objective": sol.data["solver"].get("objective"), "knee_stance_max_deg": k.get("stance_max"),
+            "knee_swing_max_deg": k.get("swing_max")}
+
+
+def _second_path_if_stiff(problem: RunningProblem, first: Solution, progress, should_stop, t0: float) -> Solution:
+    """A converged gait that swings stiff-legged is solved once more, from a linear-spring path stopped
+    after ``STIFF_SWING_PATH_MAX_ITER`` iterations instead of ``SPRING_PATH_MAX_ITER``, within what is
+    left of the budget; the converged result of lower cost is returned, and ``solver.attempts`` reports
+    both (``chosen``), with ``iterations`` and the times for both together.  A stop asked for during the
+    second solve is honoured (its result is returned, status ``User_Requested_Stop``)."""
+    if not first.success or not _stiff_swing(first):
+        return first
+    o = problem.options
+    left = o.max_wall_time_s - (time.perf_counter() - t0)
+    n = first.iterations
+    if left <= 1.0 or n >= o.max_iter:
+        first.data["solver"]["attempts"] = [{**_attempt(first, SPRING_PATH_MAX_ITER), "chosen": True},
+                                            {"path_max_iter": STIFF_SWING_PATH_MAX_ITER, "status": "not run: no budget left"}]
+        return first
+    p2 = problem.model_copy(update={"options": o.model_copy(update={"max_wall_time_s": left,
+                                                                     "max_iter": o.max_iter - n})})
+    second = _solve_spring_continuation(p2, _after(progress, n + 1), should_stop,
+                                        path_max_iter=STIFF_SWING_PATH_MAX_ITER)
+    if second.status == "User_Requested_Stop":
+        best = second
+    else:
+        best = second if second.success and second.objective < first.objective else first
+    attempts = [{**_attempt(first, SPRING_PATH_MAX_ITER), "chosen": best is first},
+                {**_attempt(second, STIFF_SWING_PATH_MAX_ITER), "chosen": best is second}]
+    best.data["request"] = problem.model_dump(mode="json")
+    best.problem = problem
+    sv = best.data["solver"]
+    sv["attempts"] = attempts
+    sv["iterations"] = best.iterations = first.iterations + second.iterations
+    sv["build_time_s"] = best.build_time_s = first.build_time_s + second.build_time_s
+    sv["solve_time_s"] = best.solve_time_s = first.solve_time_s + second.solve_time_s
+    return best
 
 
 def _warn_gait(sol: Solution) -> Solution:
@@ -255,8 +333,13 @@ def _warn_gait(sol: Solution) -> Solution:
     warn = []
     k = c.get("knee_deg")
     if k and k["swing_max"] <= k["stance_max"]:
+        att = sol.data["solver"].get("attempts") or []
+        again = ("" if not att else " (no budget was left for a second solve: solver.attempts)"
+                 if "iterations" not in att[-1] else " (the cheaper of two solves from different paths: "
+                 "solver.attempts)")
         warn.append(f"stiff-legged swing: the swing knee flexes to {k['swing_max']:.0f} deg, no more than the "
-                    f"stance knee ({k['stance_max']:.0f} deg); runners flex it more in swing (checks.knee_deg)")
+                    f"stance knee ({k['stance_max']:.0f} deg); runners flex it more in swing (checks.knee_deg)"
+                    f"{again}")
     out = c.get("max_cop_outside_band_m_samples")
     if out is not None and out > COP_WARN_M:
         o = sol.problem.options
@@ -274,7 +357,8 @@ def _warn_gait(sol: Solution) -> Solution:
     return sol
 
 
-def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -> Solution:
+def _solve_spring_continuation(problem: RunningProblem, progress, should_stop,
+                               path_max_iter: Optional[int] = None) -> Solution:
     """Strain-limited stance springs (``SolverOptions.stance_spring_limit_knee_deg`` / ``_ankle_deg``, the
     default), no warm start: a short path with linear springs first, then the requested problem.
 
@@ -295,6 +379,7 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
     problem's, converged or not: never the linear path's iterate in its place."""
     o = problem.options
     t0 = time.perf_counter()
+    path_max_iter = SPRING_PATH_MAX_ITER if path_max_iter is None else path_max_iter
     every = o.flight_continuation and o.n_flight_dynamics_nodes is None
     nodes0, knots0 = o.n_support_nodes, o.support_nodes_on_knots
     if problem.model == "full55" and (nodes0 is None or nodes0 >= PATH_NODES_FULL55):
@@ -304,23 +389,24 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop) -
         "swing_clearance_m": SWING_CLEARANCE_PATH,   # the path lets the swing foot skim the ground
         "n_support_nodes": nodes0, "support_nodes_on_knots": knots0,
         "n_flight_dynamics_nodes": _spread_flight_nodes(o) if every else o.n_flight_dynamics_nodes,
-        "max_iter": min(SPRING_PATH_MAX_ITER, o.max_iter)})})
+        "max_iter": min(path_max_iter, o.max_iter)})})
     ipopt = {"ipopt.alpha_for_y": SPRING_ALPHA_FOR_Y}
-    s0, tr0 = _solve_once(p0, progress, None, should_stop, ipopt=ipopt)
+    # the path's trajectory and checks are computed only if its iterate is returned (a stop, the budget)
+    s0, tr0 = _solve_once(p0, progress, None, should_stop, ipopt=ipopt, defer_result=True)
     s0.data["request"] = problem.model_dump(mode="json")
     s0.problem = problem
     if s0.status == "User_Requested_Stop" or "design" not in s0.data:
-        return s0
+        return s0.complete()
     stage1 = _stage(s0, n_flight_dynamics_nodes=p0.options.n_flight_dynamics_nodes, stance_spring_limits_deg=None,
                     alpha_for_y=SPRING_ALPHA_FOR_Y, swing_clearance_m=SWING_CLEARANCE_PATH, n_support_nodes=nodes0,
-                    support_nodes_on_knots=knots0)
+                    support_nodes_on_knots=knots0, path_max_iter=path_max_iter)
     n0 = s0.iterations
     left = o.max_wall_time_s - (time.perf_counter() - t0)
     if left <= 1.0 or n0 >= o.max_iter:   # the budget is for both stages: the path's iterate is no answer
         st = "Maximum_Iterations_Exceeded" if n0 >= o.max_iter else "Maximum_WallTime_Exceeded"
         s0.data["solver"].update(success=False, status=st, stages=[stage1])
         s0.success, s0.status = False, st
-        return s0
+        return s0.complete()
     p1 = problem.model_copy(update={"options": o.model_copy(update={"max_wall_time_s": left,
                                                                      "max_iter": o.max_iter - n0})})
     # the node functions are reused when the grid is the same; else stage 2 starts from stage 1's design
@@ -371,8 +457,12 @@ def _solve_flight_continuation(problem: RunningProblem, progress, warm_start, sh
 
 
 def _solve_once(problem: RunningProblem, progress, warm_start, should_stop,
-                reuse: Optional[Transcription] = None, measure_start: bool = False, ipopt: Optional[dict] = None):
+                reuse: Optional[Transcription] = None, measure_start: bool = False, ipopt: Optional[dict] = None,
+                defer_result: bool = False):
     """One Ipopt solve of ``problem`` (see :func:`solve`): ``(Solution, Transcription or None)``.
+
+    ``defer_result``: the result holds only ``design`` and ``solver`` until ``Solution.complete()`` (the
+    spring continuation's path: its iterate is usually only the next stage's start).
 
     ``reuse``: an earlier stage's transcription whose node functions are reused (``for_problem``).
     ``measure_start``: the flight continuation's second stage, whose start decides how Ipopt's multipliers
@@ -456,7 +546,8 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop,
     status = st.get("return_status", "unknown")
     success = bool(st.get("success", False)) and finite
     nd = sum(tr.sizes())
-    data = _result(tr, x[:nd], problem)
+    xd = x[:nd]
+    data = {"design": _design(tr, xd)} if defer_result else _result(tr, xd, problem)
     data["solver"] = {
         "success": success, "status": status, "iterations": int(st.get("iter_count", cb.iteration)),
         "objective": float(sol["f"]) if finite else None, "max_constraint_violation": viol,
@@ -468,7 +559,8 @@ def _solve_once(problem: RunningProblem, progress, warm_start, should_stop,
     if start:
         data["solver"]["start"] = start
     return Solution(problem, success, status, data["solver"]["iterations"], data["solver"]["objective"] or math.nan,
-                    viol, build_time, solve_time, data), tr
+                    viol, build_time, solve_time, data,
+                    pending=(lambda: _result(tr, xd, problem)) if defer_result else None), tr
 
 
 def _outside(v, lo, hi):
@@ -559,9 +651,15 @@ def _result(tr: Transcription, x: np.ndarray, problem: RunningProblem) -> dict:
         "trajectory": traj,
         "stride": _stride(tr, traj),
         "checks": _checks(tr, X, traj, S),
-        "design": {"Ps": _lists(np.array(Ps)), "Pf": _lists(np.array(Pf)), "prm": _lists(np.array(prm).ravel())},
+        "design": _design(tr, x),
     }
     return data
+
+
+def _design(tr: Transcription, x: np.ndarray) -> dict:
+    """The design variables (control points, foot placement) as nested lists: a warm start's input."""
+    Ps, Pf, prm = tr.unpack(ca.DM(x))
+    return {"Ps": _lists(np.array(Ps)), "Pf": _lists(np.array(Pf)), "prm": _lists(np.array(prm).ravel())}
 
 
 def _model_dict(sk) -> dict:

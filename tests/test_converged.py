@@ -223,6 +223,7 @@ def test_strain_limited_stance_springs_uncrouch_the_stance_knee_and_keep_the_swi
     assert st[0]["iterations"] <= SPRING_PATH_MAX_ITER and st[0]["n_flight_dynamics_nodes"] is not None
     assert st[1]["n_flight_dynamics_nodes"] is None       # the requested problem: flight dynamics at every sample
     assert sv["objective"] == st[-1]["objective"] and sv["iterations"] == sum(s["iterations"] for s in st)
+    assert "attempts" not in sv      # a flexed swing: no second path (solver.solve._second_path_if_stiff)
 
     knee = knee_range(d)
     lin = linear_spring_solve(preset)[0].to_dict()   # the same preset, linear springs (shared with test_solve)

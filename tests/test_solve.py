@@ -188,3 +188,31 @@ def test_cli_rejects_bad_input_naming_the_field(argv, field, capsys, tmp_path):
     assert field in err
     assert not (tmp_path / "r.json").exists()
 
+
+
+@pytest.mark.slow
+def test_a_stiff_legged_swing_is_solved_again_from_a_shorter_path_and_the_cheaper_optimum_kept(monkeypatch):
+    """solver.solve._second_path_if_stiff, on a coarse paper-normal (6 / 5 control points, 9 support
+    nodes) whose gait is declared stiff-legged: the problem is solved a second time from a path of
+    STIFF_SWING_PATH_MAX_ITER iterations, solver.attempts reports both solves, the result is the converged
+    one of lower cost (its own stages), and iterations and times count both solves."""
+    from solver import solve as solve_mod
+    monkeypatch.setattr(solve_mod, "_stiff_swing", lambda sol: True)
+    p = RunningProblem.preset("paper-normal", options=SolverOptions(n_ctrl_support=6, n_ctrl_flight=5,
+                                                                    n_support_nodes=9))
+    seen = []
+    sol = solve(p, progress=lambda pr: seen.append(pr.iteration) and False)
+    d = sol.to_dict()
+    sv = d["solver"]
+    a = sv["attempts"]
+    assert [x["path_max_iter"] for x in a] == [solve_mod.SPRING_PATH_MAX_ITER, solve_mod.STIFF_SWING_PATH_MAX_ITER]
+    assert all(x["status"] == "Solve_Succeeded" for x in a) and sol.success
+    assert [x["chosen"] for x in a].count(True) == 1
+    chosen = next(x for x in a if x["chosen"])
+    assert chosen["objective"] == min(x["objective"] for x in a) == sv["objective"] == sol.objective
+    assert sv["stages"][0]["path_max_iter"] == chosen["path_max_iter"]
+    assert sv["iterations"] == sol.iterations == sum(x["iterations"] for x in a)
+    assert seen == sorted(seen) and len(set(seen)) == len(seen)    # one iteration count through both solves
+    assert RunningProblem.model_validate(d["request"]) == p
+    for key in ("gait", "trajectory", "stride", "checks", "design"):
+        assert key in d
