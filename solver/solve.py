@@ -198,13 +198,14 @@ def _after(progress, n: int):
     return lambda p: progress(replace(p, iteration=p.iteration + n + 1)) if progress else False
 
 
-def _chained(problem, out: "Solution", first: "Solution", second: "Solution", stages: list) -> "Solution":
-    """``out`` (one of the two stages' solutions) as the answer to ``problem``: its request, the
-    stages, and the iterations and times of both stages together."""
+def _chained(problem, out: "Solution", first: "Solution", second: "Solution", **report) -> "Solution":
+    """``out`` (one of two solves' solutions: two stages, or two attempts) as the answer to ``problem``:
+    its request, ``report`` in its ``solver`` (``stages=`` or ``attempts=``), and the iterations and
+    times of both solves together."""
     out.data["request"] = problem.model_dump(mode="json")
     out.problem = problem
     sv = out.data["solver"]
-    sv["stages"] = stages
+    sv.update(report)
     sv["iterations"] = out.iterations = first.iterations + second.iterations
     sv["build_time_s"] = out.build_time_s = first.build_time_s + second.build_time_s
     sv["solve_time_s"] = out.solve_time_s = first.solve_time_s + second.solve_time_s
@@ -298,14 +299,7 @@ def _second_path_if_stiff(problem: RunningProblem, first: Solution, progress, sh
         best = second if second.success and second.objective < first.objective else first
     attempts = [{**_attempt(first, SPRING_PATH_MAX_ITER), "chosen": best is first},
                 {**_attempt(second, STIFF_SWING_PATH_MAX_ITER), "chosen": best is second}]
-    best.data["request"] = problem.model_dump(mode="json")
-    best.problem = problem
-    sv = best.data["solver"]
-    sv["attempts"] = attempts
-    sv["iterations"] = best.iterations = first.iterations + second.iterations
-    sv["build_time_s"] = best.build_time_s = first.build_time_s + second.build_time_s
-    sv["solve_time_s"] = best.solve_time_s = first.solve_time_s + second.solve_time_s
-    return best
+    return _chained(problem, best, first, second, attempts=attempts)
 
 
 def _warn_gait(sol: Solution) -> Solution:
@@ -417,7 +411,7 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop,
                     stance_spring_limits_deg=[o.stance_spring_limit_knee_deg, o.stance_spring_limit_ankle_deg],
                     alpha_for_y=SPRING_ALPHA_FOR_Y, swing_clearance_m=o.swing_clearance_m,
                     n_support_nodes=o.n_support_nodes, support_nodes_on_knots=o.support_nodes_on_knots)
-    return _chained(problem, s1, s0, s1, [stage1, stage2])
+    return _chained(problem, s1, s0, s1, stages=[stage1, stage2])
 
 
 def _solve_flight_continuation(problem: RunningProblem, progress, warm_start, should_stop) -> Solution:
@@ -453,7 +447,7 @@ def _solve_flight_continuation(problem: RunningProblem, progress, warm_start, sh
             f"flight dynamics hold at {stage1['n_flight_dynamics_nodes']} spread flight nodes, not at every "
             f"flight sample (~{kf}): the every-sample problem did not converge from this solution "
             f"({stage2['status']}); see checks.max_flight_rotational_residual_bw_m_fine_grid"]
-    return _chained(problem, s1 if fallback else s2, s1, s2, [stage1, stage2])
+    return _chained(problem, s1 if fallback else s2, s1, s2, stages=[stage1, stage2])
 
 
 def _solve_once(problem: RunningProblem, progress, warm_start, should_stop,
