@@ -141,7 +141,8 @@ def _uniform_knot_intervals(n_ctrl: int) -> int:
     the transcription builds them), which must be uniform: :func:`support_nodes` places the nodes on
     ``linspace(0, t_s, k + 1)``, the same knots within rounding (1 ulp), and that arithmetic is kept
     because the solves are rounding-sensitive (2026-12-22: the knot times as ``t_s * u`` instead, 1 ulp
-    apart, moved one robustness case from a flexed to a stiff-legged swing at +55 % cost; bench/RESULTS.md).
+    apart, moved one robustness case from a flexed to a stiff-legged swing at +55 % cost;
+    docs/gait-quality.md, "Which optimum a solve reaches is rounding-sensitive").
     Knots with breakpoints would need nodes placed on them; this refuses them rather than drift."""
     u = np.unique(bspline.clamped_knots(n_ctrl))
     k = len(u) - 1

@@ -260,6 +260,10 @@ def solve(problem: RunningProblem, progress: Optional[Callable[[Progress], bool]
     return _warn_gait(_solve_flight_continuation(problem, progress, warm_start, should_stop))
 
 
+# solver.attempts' status of a second solve the budget left no room for
+NOT_RUN = "not run: no budget left"
+
+
 def _stiff_swing(sol: Solution) -> bool:
     """The converged gait's swing knee flexes no more than its stance knee (``checks.knee_deg``)."""
     k = sol.data.get("checks", {}).get("knee_deg")
@@ -287,7 +291,8 @@ def _second_path_if_stiff(problem: RunningProblem, first: Solution, progress, sh
     n = first.iterations
     if left <= 1.0 or n >= o.max_iter:
         first.data["solver"]["attempts"] = [{**_attempt(first, SPRING_PATH_MAX_ITER), "chosen": True},
-                                            {"path_max_iter": STIFF_SWING_PATH_MAX_ITER, "status": "not run: no budget left"}]
+                                            {"path_max_iter": STIFF_SWING_PATH_MAX_ITER, "status": NOT_RUN,
+                                             "chosen": False}]
         return first
     p2 = problem.model_copy(update={"options": o.model_copy(update={"max_wall_time_s": left,
                                                                      "max_iter": o.max_iter - n})})
@@ -326,11 +331,14 @@ def _warn_gait(sol: Solution) -> Solution:
     c = sol.data.get("checks", {})
     warn = []
     k = c.get("knee_deg")
-    if k and k["swing_max"] <= k["stance_max"]:
-        att = sol.data["solver"].get("attempts") or []
-        again = ("" if not att else " (no budget was left for a second solve: solver.attempts)"
-                 if "iterations" not in att[-1] else " (the cheaper of two solves from different paths: "
-                 "solver.attempts)")
+    if _stiff_swing(sol):
+        att = sol.data["solver"].get("attempts")
+        if not att:
+            again = ""
+        elif att[-1]["status"] == NOT_RUN:
+            again = " (no budget was left for a second solve: solver.attempts)"
+        else:
+            again = " (the cheaper of two solves from different paths: solver.attempts)"
         warn.append(f"stiff-legged swing: the swing knee flexes to {k['swing_max']:.0f} deg, no more than the "
                     f"stance knee ({k['stance_max']:.0f} deg); runners flex it more in swing (checks.knee_deg)"
                     f"{again}")

@@ -189,7 +189,6 @@ def test_cli_rejects_bad_input_naming_the_field(argv, field, capsys, tmp_path):
     assert not (tmp_path / "r.json").exists()
 
 
-
 @pytest.mark.slow
 def test_a_stiff_legged_swing_is_solved_again_from_a_shorter_path_and_the_cheaper_optimum_kept(monkeypatch):
     """solver.solve._second_path_if_stiff, on a coarse paper-normal (6 / 5 control points, 9 support
