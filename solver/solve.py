@@ -140,6 +140,19 @@ SPRING_PATH_MAX_ITER = 25
 # cost).  Only in the second stage: 1814 iterations.
 SPRING_ALPHA_FOR_Y = "min-dual-infeas"
 
+# How Ipopt's multipliers start in the spring continuation's second stage (primal start: the path's
+# iterate): the bound multipliers from the barrier parameter (z = mu / slack, ``bound_mult_init_method``
+# "mu-based") with ``mu_init`` 1e-3, instead of Ipopt's constant 1.  The path's iterate is no near start
+# by the flight continuation's measure (STAGE2_NEAR_BW_M: paper-backpack's violates the limited problem
+# by 0.26 BW m, paper-normal's by 0.04), but this start was the faster one on it all the same.  Measured
+# 2026-12-22 on an Intel Xeon host (cold, compiled code; bench/RESULTS.md, bench/ROBUSTNESS.md):
+# paper-backpack 103 -> 51 iterations to the same optimum (0.004561388, 9 significant digits),
+# paper-normal 47 -> 43 (the same), paper-fullbody 80 -> 80 (0.0058665 -> 0.0058138, 8 % slower); the 16-case
+# robustness grid 1794 -> 1408 iterations, 16 of 16 converged both ways, the optima within -27 ... +4 %
+# (median +0.35 %; 3 m/s 20 kg 1.60 m 0.014233 -> 0.010448), two CoP warnings each way, no stiff-legged
+# swing either way.  mu_init 1e-4 instead: paper-backpack 62 iterations, paper-normal 46.
+SPRING_STAGE2_START = {"mu_init": 1e-3, "bound_mult_init_method": "mu-based"}
+
 # A converged gait that swings stiff-legged (the swing knee's peak no higher than the stance knee's) is
 # solved once more from a path stopped after this many iterations, and the cheaper converged result is
 # kept (_second_path_if_stiff).  Which local optimum a solve reaches is rounding-sensitive: on 2026-12-22's
@@ -367,7 +380,8 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop,
     Stage 1: linear springs, the flight's rotational dynamics at ``n_ctrl_flight - 2`` spread nodes (as the
     flight continuation's first stage), at most ``SPRING_PATH_MAX_ITER`` Ipopt iterations: it is a path into
     the basin, not a solution (its status is usually Maximum_Iterations_Exceeded, and that is fine).
-    Stage 2: the requested problem, from stage 1's iterate, with the remaining budget.  The mid-swing
+    Stage 2: the requested problem, from stage 1's iterate, with the remaining budget, Ipopt's bound
+    multipliers starting from its barrier parameter (``SPRING_STAGE2_START``).  The mid-swing
     clearance (``swing_clearance_m``) holds in stage 2 only (``SWING_CLEARANCE_PATH``); full55's path runs on
     ``PATH_NODES_FULL55`` (20) uniform support nodes when the requested problem has as many or more.
 
@@ -377,7 +391,8 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop,
     solving it (two stages, 43-87 iterations) reached the same optima or better, in fewer iterations in
     all: paper-normal 25 + 32, paper-backpack 25 + 60 (with Ipopt's default dual step; both stages now
     take the dual step of ``SPRING_ALPHA_FOR_Y``: 25 + 39 and 25 + 55).  ``solver.stages`` reports both
-    stages (``stance_spring_limits_deg``: None for the linear path; ``alpha_for_y``).  The result is always the requested
+    stages (``stance_spring_limits_deg``: None for the linear path; ``alpha_for_y``; stage 2's ``mu_init`` and
+    ``bound_mult_init_method``).  The result is always the requested
     problem's, converged or not: never the linear path's iterate in its place."""
     o = problem.options
     t0 = time.perf_counter()
@@ -414,11 +429,12 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop,
     # the node functions are reused when the grid is the same; else stage 2 starts from stage 1's design
     s1 = _solve_once(p1, _after(progress, n0), s0.data, should_stop,
                      reuse=tr0 if (nodes0, knots0) == (o.n_support_nodes, o.support_nodes_on_knots) else None,
-                     ipopt=ipopt)[0]
+                     ipopt={**ipopt, **{f"ipopt.{k}": v for k, v in SPRING_STAGE2_START.items()}})[0]
     stage2 = _stage(s1, n_flight_dynamics_nodes=o.n_flight_dynamics_nodes,
                     stance_spring_limits_deg=[o.stance_spring_limit_knee_deg, o.stance_spring_limit_ankle_deg],
                     alpha_for_y=SPRING_ALPHA_FOR_Y, swing_clearance_m=o.swing_clearance_m,
-                    n_support_nodes=o.n_support_nodes, support_nodes_on_knots=o.support_nodes_on_knots)
+                    n_support_nodes=o.n_support_nodes, support_nodes_on_knots=o.support_nodes_on_knots,
+                    **SPRING_STAGE2_START)
     return _chained(problem, s1, s0, s1, stages=[stage1, stage2])
 
 

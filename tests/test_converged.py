@@ -222,6 +222,8 @@ def test_strain_limited_stance_springs_uncrouch_the_stance_knee_and_keep_the_swi
     assert [s["stance_spring_limits_deg"] for s in st] == [None, [18.0, 15.0]]
     assert st[0]["iterations"] <= SPRING_PATH_MAX_ITER and st[0]["n_flight_dynamics_nodes"] is not None
     assert st[1]["n_flight_dynamics_nodes"] is None       # the requested problem: flight dynamics at every sample
+    # it starts Ipopt's bound multipliers from the barrier parameter (solver.solve.SPRING_STAGE2_START)
+    assert (st[1]["bound_mult_init_method"], st[1]["mu_init"]) == ("mu-based", 1e-3)
     assert sv["objective"] == st[-1]["objective"] and sv["iterations"] == sum(s["iterations"] for s in st)
     assert "attempts" not in sv      # a flexed swing: no second path (solver.solve._second_path_if_stiff)
 
