@@ -62,6 +62,16 @@ from .problem import RunningProblem
 ALPHA_BOUNDS = (-1.2, 0.6)
 STANCE_SPRING_DOFS = ("knee_angle_r", "ankle_angle_r")   # passive springs of the stance leg
 QDD_REF = 100.0    # rad/s^2, reference joint acceleration of the regularization term
+# The NLP is solved for a body of this mass (the default subject's), with the backpack scaled in
+# proportion, and its forces and torques scaled to the subject's mass afterwards (mass_scale).  Without a
+# change of height, sex or pack ratio the problem is exactly similar in mass: every mass and inertia of
+# the model (de Leva's fractions, the pack box), every spring (per kg) and the ground force scale with
+# it, and the cost, the constraints and the NLP's lifted variables are in body weights.  Solved at each
+# subject's own mass, the rounding differed with the mass, and which local optimum Ipopt reached with it
+# (measured 2026-12-22, paper-normal on a coarse grid: 60 kg and 120 kg, a power-of-two ratio, identical to
+# the last bit; 60 kg and 90 kg, 106 against 206 iterations to optima 7 % apart).  Solved at the
+# reference mass, two subjects who differ in mass only get the same gait, torques in proportion.
+MASS_REF_KG = 75.0
 F_MIN_BW = 0.05              # minimum normal force during support (body weights), take-off excepted   # foot pitch on the sole: pivot on the ball (heel up) .. heel strike
 
 
@@ -165,8 +175,14 @@ class Transcription:
     def __init__(self, problem: RunningProblem):
         self.problem = problem
         o = problem.options
-        self.sk = sk = build_skeleton(problem.model, problem.height_m, problem.mass_kg, problem.sex,
-                                      problem.backpack_kg)
+        # the subject's body (the result's model, URDF and masses) and the body the NLP is built for: the
+        # same scaled to MASS_REF_KG (mass_scale: subject / reference, for every mass, force and torque)
+        self.subject_sk = build_skeleton(problem.model, problem.height_m, problem.mass_kg, problem.sex,
+                                         problem.backpack_kg)
+        self.mass_scale = problem.mass_kg / MASS_REF_KG
+        self.sk = sk = self.subject_sk if problem.mass_kg == MASS_REF_KG else build_skeleton(
+            problem.model, problem.height_m, MASS_REF_KG, problem.sex,
+            problem.backpack_kg * MASS_REF_KG / problem.mass_kg)
         self.timing = problem.timing()
         self.grid = make_grid(self.timing.step_time_s, self.timing.support_time_s, o.n_samples,
                               o.n_support_nodes, n_knot_intervals=(_uniform_knot_intervals(o.n_ctrl_support)

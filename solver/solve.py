@@ -635,11 +635,14 @@ def _result(tr: Transcription, x: np.ndarray, problem: RunningProblem) -> dict:
         return np.concatenate([a, b], axis=1).T
 
     q, qd, qdd = cat("q", "q", None), cat("qd", "qd", None), cat("qdd", "qdd", None)
-    tau_act = cat("tau", "tau", None)
-    grf_r = np.concatenate([S["grf"], np.zeros((3, nf_))], axis=1).T
-    M_O = np.concatenate([S["m_o"], np.zeros((3, nf_))], axis=1).T
+    # the NLP's body has the reference mass (solver.ocp.MASS_REF_KG): the subject's forces and torques
+    # are its own scaled by mass_scale (1 for a subject of that mass)
+    ms = tr.mass_scale
+    tau_act = cat("tau", "tau", None) * ms
+    grf_r = np.concatenate([S["grf"], np.zeros((3, nf_))], axis=1).T * ms
+    M_O = np.concatenate([S["m_o"], np.zeros((3, nf_))], axis=1).T * ms
     fy = grf_r[:, 1]
-    loaded = fy > 1e-6 * W
+    loaded = fy > 1e-6 * W * ms
     cop = np.full((len(t), 3), np.nan)
     free = np.zeros(len(t))
     cop[loaded, 0] = M_O[loaded, 2] / fy[loaded]
@@ -665,7 +668,7 @@ def _result(tr: Transcription, x: np.ndarray, problem: RunningProblem) -> dict:
     data = {
         "request": problem.model_dump(mode="json"),
         "gait": {k: v for k, v in tr.timing.to_dict().items()},
-        "model": _model_dict(sk),
+        "model": _model_dict(tr.subject_sk),
         "trajectory": traj,
         "stride": _stride(tr, traj),
         "checks": _checks(tr, X, traj, S),
@@ -766,8 +769,8 @@ def _checks(tr, X, traj, at_samples) -> dict:
     q = np.array(traj["q"])
     hs = np.array(sup["heights"])
     hf = np.array(fl["heights"])[:, 1:]
-    tau = np.array(traj["tau"])
-    m = tr.sk.total_mass
+    tau = np.array(traj["tau"])       # the subject's (scaled from the NLP's reference body)
+    m = tr.subject_sk.total_mass
     return {
         "vertical_impulse_ratio": float(imp[1] / (W * gr.T)),
         "fore_aft_impulse_ratio": float(imp[0] / (W * gr.T)),

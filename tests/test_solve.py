@@ -215,3 +215,39 @@ def test_a_stiff_legged_swing_is_solved_again_from_a_shorter_path_and_the_cheape
     assert RunningProblem.model_validate(d["request"]) == p
     for key in ("gait", "trajectory", "stride", "checks", "design"):
         assert key in d
+
+
+@pytest.mark.slow
+def test_two_runners_who_differ_only_in_mass_run_the_same_gait_with_torques_in_proportion():
+    """Dynamic similarity: with the same height, sex and pack-to-body mass ratio, every mass and inertia
+    of the model, every spring (per kg) and the ground force scale with the body mass, and the cost and
+    constraints are in body weights, so the optimal gait is the same and the torques and forces scale
+    with the mass.  Both are solved for the reference body (solver.ocp.MASS_REF_KG) and scaled: measured
+    on this coarse paper-normal solved at each runner's own mass, 60 and 90 kg reached optima 7 % apart.
+    Pinocchio on the heavier runner's own URDF checks that the scaled torques and forces are his."""
+    opts = SolverOptions(n_ctrl_support=6, n_ctrl_flight=5, n_support_nodes=9)
+    light, heavy = (solve(RunningProblem.preset("paper-normal", mass_kg=m, backpack_kg=m / 10, options=opts)).to_dict()
+                    for m in (60.0, 90.0))
+    for d in (light, heavy):
+        assert d["solver"]["status"] == "Solve_Succeeded", d["solver"]["status"]
+    assert heavy["model"]["subject"]["mass_kg"] == 90.0 and heavy["model"]["subject"]["backpack_kg"] == 9.0
+    assert heavy["model"]["total_mass_kg"] == pytest.approx(1.5 * light["model"]["total_mass_kg"], rel=1e-12)
+    assert heavy["solver"]["iterations"] == light["solver"]["iterations"]
+    assert heavy["solver"]["objective"] == pytest.approx(light["solver"]["objective"], rel=1e-12)
+    a, b = light["trajectory"], heavy["trajectory"]
+    np.testing.assert_allclose(b["q"], a["q"], rtol=0, atol=1e-12)
+    tau_scale = np.abs(np.array(b["tau"])).max()
+    np.testing.assert_allclose(b["tau"], 1.5 * np.array(a["tau"]), rtol=0, atol=1e-12 * tau_scale)
+    np.testing.assert_allclose(b["grf_n"]["right"], 1.5 * np.array(a["grf_n"]["right"]), rtol=0,
+                               atol=1e-12 * 9.81 * heavy["model"]["total_mass_kg"])
+    assert heavy["checks"]["peak_joint_torque_nm_per_kg"] == pytest.approx(
+        light["checks"]["peak_joint_torque_nm_per_kg"], rel=1e-12)
+    W = 9.81 * heavy["model"]["total_mass_kg"]
+    tau = np.array(b["tau"])
+    checked = 0
+    for k, loaded, gen in result_generalized_forces(heavy):
+        if loaded:
+            assert np.abs(gen[:6]).max() < 1e-7 * W
+            assert np.allclose(gen[6:], tau[k], atol=1e-7 * W)
+            checked += 1
+    assert checked >= 10
