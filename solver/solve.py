@@ -152,6 +152,14 @@ SPRING_ALPHA_FOR_Y = "min-dual-infeas"
 # (median +0.35 %; 3 m/s 20 kg 1.60 m 0.014233 -> 0.010448), two CoP warnings each way, no stiff-legged
 # swing either way.  mu_init 1e-4 instead: paper-backpack 62 iterations, paper-normal 46.
 SPRING_STAGE2_START = {"mu_init": 1e-3, "bound_mult_init_method": "mu-based"}
+# ... at most this many iterations; a second stage that has not converged by then is run again from the
+# same path iterate with Ipopt's constant start (the start before 2026-12-22.2) and the rest of the
+# budget, and ``solver.stages`` reports the three.  Measured 2026-12-22: 2.10 m 75 kg 15 kg at 5 m/s
+# stalled with the mu-based start (mu at its minimum 1e-11 from the 70th iteration, the dual
+# infeasibility stuck at ~0.07, 1475 iterations to Maximum_Iterations_Exceeded), where the constant
+# start converges in 158 (0.051370).  The converged second stages of the grid and the presets took at
+# most ~110.
+SPRING_STAGE2_START_MAX_ITER = 250
 
 # A converged gait that swings stiff-legged (the swing knee's peak no higher than the stance knee's) is
 # solved once more from a path stopped after this many iterations, and the cheaper converged result is
@@ -211,17 +219,17 @@ def _after(progress, n: int):
     return lambda p: progress(replace(p, iteration=p.iteration + n + 1)) if progress else False
 
 
-def _chained(problem, out: "Solution", first: "Solution", second: "Solution", **report) -> "Solution":
-    """``out`` (one of two solves' solutions: two stages, or two attempts) as the answer to ``problem``:
-    its request, ``report`` in its ``solver`` (``stages=`` or ``attempts=``), and the iterations and
-    times of both solves together."""
+def _chained(problem, out: "Solution", *solves: "Solution", **report) -> "Solution":
+    """``out`` (one of the ``solves``' solutions: the stages, or two attempts) as the answer to
+    ``problem``: its request, ``report`` in its ``solver`` (``stages=`` or ``attempts=``), and the
+    iterations and times of all the solves together."""
     out.data["request"] = problem.model_dump(mode="json")
     out.problem = problem
     sv = out.data["solver"]
     sv.update(report)
-    sv["iterations"] = out.iterations = first.iterations + second.iterations
-    sv["build_time_s"] = out.build_time_s = first.build_time_s + second.build_time_s
-    sv["solve_time_s"] = out.solve_time_s = first.solve_time_s + second.solve_time_s
+    sv["iterations"] = out.iterations = sum(x.iterations for x in solves)
+    sv["build_time_s"] = out.build_time_s = sum(x.build_time_s for x in solves)
+    sv["solve_time_s"] = out.solve_time_s = sum(x.solve_time_s for x in solves)
     return out
 
 # How the second stage starts Ipopt from the first stage's optimum (primal only: stage 1's multipliers
@@ -381,7 +389,9 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop,
     flight continuation's first stage), at most ``SPRING_PATH_MAX_ITER`` Ipopt iterations: it is a path into
     the basin, not a solution (its status is usually Maximum_Iterations_Exceeded, and that is fine).
     Stage 2: the requested problem, from stage 1's iterate, with the remaining budget, Ipopt's bound
-    multipliers starting from its barrier parameter (``SPRING_STAGE2_START``).  The mid-swing
+    multipliers starting from its barrier parameter (``SPRING_STAGE2_START``); one that has not converged
+    after ``SPRING_STAGE2_START_MAX_ITER`` iterations is run again from the same iterate with Ipopt's
+    constant start (a third entry in ``solver.stages``).  The mid-swing
     clearance (``swing_clearance_m``) holds in stage 2 only (``SWING_CLEARANCE_PATH``); full55's path runs on
     ``PATH_NODES_FULL55`` (20) uniform support nodes when the requested problem has as many or more.
 
@@ -424,18 +434,30 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop,
         s0.data["solver"].update(success=False, status=st, stages=[stage1])
         s0.success, s0.status = False, st
         return s0.complete()
-    p1 = problem.model_copy(update={"options": o.model_copy(update={"max_wall_time_s": left,
-                                                                     "max_iter": o.max_iter - n0})})
     # the node functions are reused when the grid is the same; else stage 2 starts from stage 1's design
-    s1 = _solve_once(p1, _after(progress, n0), s0.data, should_stop,
-                     reuse=tr0 if (nodes0, knots0) == (o.n_support_nodes, o.support_nodes_on_knots) else None,
-                     ipopt={**ipopt, **{f"ipopt.{k}": v for k, v in SPRING_STAGE2_START.items()}})[0]
-    stage2 = _stage(s1, n_flight_dynamics_nodes=o.n_flight_dynamics_nodes,
-                    stance_spring_limits_deg=[o.stance_spring_limit_knee_deg, o.stance_spring_limit_ankle_deg],
-                    alpha_for_y=SPRING_ALPHA_FOR_Y, swing_clearance_m=o.swing_clearance_m,
-                    n_support_nodes=o.n_support_nodes, support_nodes_on_knots=o.support_nodes_on_knots,
-                    **SPRING_STAGE2_START)
-    return _chained(problem, s1, s0, s1, stages=[stage1, stage2])
+    reuse = tr0 if (nodes0, knots0) == (o.n_support_nodes, o.support_nodes_on_knots) else None
+
+    def stage2(start: dict, n_before: int, cap: int, reported: int):
+        left = o.max_wall_time_s - (time.perf_counter() - t0)
+        p1 = problem.model_copy(update={"options": o.model_copy(update={
+            "max_wall_time_s": left, "max_iter": min(o.max_iter - n_before, cap)})})
+        # progress numbers continue after the last one reported (each stage reports its iteration 0 too)
+        s = _solve_once(p1, _after(progress, reported), s0.data, should_stop, reuse=reuse,
+                        ipopt={**ipopt, **{f"ipopt.{k}": v for k, v in start.items()}})[0]
+        return s, _stage(s, n_flight_dynamics_nodes=o.n_flight_dynamics_nodes,
+                         stance_spring_limits_deg=[o.stance_spring_limit_knee_deg, o.stance_spring_limit_ankle_deg],
+                         alpha_for_y=SPRING_ALPHA_FOR_Y, swing_clearance_m=o.swing_clearance_m,
+                         n_support_nodes=o.n_support_nodes, support_nodes_on_knots=o.support_nodes_on_knots,
+                         mu_init=start.get("mu_init"), bound_mult_init_method=start.get("bound_mult_init_method",
+                                                                                         "constant"))
+    s1, st2 = stage2(SPRING_STAGE2_START, n0, SPRING_STAGE2_START_MAX_ITER, n0)
+    n1 = n0 + s1.iterations
+    stalled = (not s1.success and s1.status == "Maximum_Iterations_Exceeded" and n1 < o.max_iter
+               and o.max_wall_time_s - (time.perf_counter() - t0) > 1.0)
+    if not stalled:
+        return _chained(problem, s1, s0, s1, stages=[stage1, st2])
+    s2, st3 = stage2({}, n1, o.max_iter, n1 + 1)    # Ipopt's own start, the rest of the budget
+    return _chained(problem, s2, s0, s1, s2, stages=[stage1, st2, st3])
 
 
 def _solve_flight_continuation(problem: RunningProblem, progress, warm_start, should_stop) -> Solution:

@@ -251,3 +251,27 @@ def test_two_runners_who_differ_only_in_mass_run_the_same_gait_with_torques_in_p
             assert np.allclose(gen[6:], tau[k], atol=1e-7 * W)
             checked += 1
     assert checked >= 10
+
+
+@pytest.mark.slow
+def test_a_second_stage_that_stalls_with_the_mu_based_start_is_run_again_with_ipopts_own(monkeypatch):
+    """solver.solve.SPRING_STAGE2_START_MAX_ITER: a spring-continuation second stage that has not
+    converged within its iterations (here 3, so that it cannot) is run again from the same path iterate
+    with Ipopt's constant bound-multiplier start and the rest of the budget; solver.stages reports the
+    three solves, the result is the last one's, and the iterations count all three, in one sequence."""
+    from solver import solve as solve_mod
+    monkeypatch.setattr(solve_mod, "SPRING_STAGE2_START_MAX_ITER", 3)
+    p = RunningProblem.preset("paper-normal", options=SolverOptions(n_ctrl_support=6, n_ctrl_flight=5,
+                                                                    n_support_nodes=9))
+    seen = []
+    sol = solve(p, progress=lambda pr: seen.append(pr.iteration) and False)
+    sv = sol.to_dict()["solver"]
+    path, stalled, again = sv["stages"]
+    assert path["stance_spring_limits_deg"] is None
+    assert (stalled["status"], stalled["iterations"]) == ("Maximum_Iterations_Exceeded", 3)
+    assert (stalled["bound_mult_init_method"], stalled["mu_init"]) == ("mu-based", 1e-3)
+    assert (again["bound_mult_init_method"], again["mu_init"]) == ("constant", None)
+    assert again["status"] == "Solve_Succeeded" and sol.success and sv["max_constraint_violation"] <= 1e-6
+    assert sv["objective"] == again["objective"]
+    assert sv["iterations"] == path["iterations"] + 3 + again["iterations"]
+    assert seen == sorted(seen) and len(set(seen)) == len(seen)
