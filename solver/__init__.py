@@ -3,4 +3,4 @@
 ``FORMULATION`` names the version of the optimal-control transcription; change it whenever a change to
 ``solver/`` can change a result for the same request (stored results are reused only for the same one).
 """
-FORMULATION = "2026-12-22.3"
+FORMULATION = "2026-12-22.4"
