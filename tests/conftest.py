@@ -181,6 +181,21 @@ def result_generalized_forces(result):
         yield k, cop is not None, pin_generalized_forces(m, perm, names, q[k], qd[k], qdd[k], ext)
 
 
+def loaded_samples_obeying_the_urdf(result) -> int:
+    """Asserts, at every loaded sample of a result, that Pinocchio on its own URDF with the reported GRF
+    and CoP needs no force on the global DOFs beyond the ground's and gives the reported joint torques;
+    returns how many samples it checked."""
+    W = 9.81 * result["model"]["total_mass_kg"]
+    tau = np.array(result["trajectory"]["tau"])
+    checked = 0
+    for k, loaded, gen in result_generalized_forces(result):
+        if loaded:
+            assert np.abs(gen[:6]).max() < 1e-7 * W
+            assert np.allclose(gen[6:], tau[k], atol=1e-7 * W)
+            checked += 1
+    return checked
+
+
 def random_state(rng, n, scale=(0.4, 1.5, 4.0)):
     return (scale[0] * rng.standard_normal(n), scale[1] * rng.standard_normal(n),
             scale[2] * rng.standard_normal(n))

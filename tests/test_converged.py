@@ -9,7 +9,7 @@ import pytest
 from solver.ocp import Transcription
 from solver.problem import RunningProblem
 from solver.solve import PATH_NODES_FULL55, SPRING_PATH_MAX_ITER, solve
-from conftest import knee_range, result_generalized_forces
+from conftest import knee_range, loaded_samples_obeying_the_urdf, result_generalized_forces
 
 
 @functools.lru_cache(maxsize=None)
@@ -64,16 +64,7 @@ def test_gait_is_running(solved):
 def test_support_samples_obey_the_urdf_equations_of_motion(solved):
     """Pinocchio on the result's own URDF with the reported GRF and CoP: the global DOFs need no force
     beyond the ground's, and the joint torques are the reported ones."""
-    d = solved[1]
-    W = 9.81 * d["model"]["total_mass_kg"]
-    tau = np.array(d["trajectory"]["tau"])
-    checked = 0
-    for k, loaded, gen in result_generalized_forces(d):
-        if loaded:
-            assert np.abs(gen[:6]).max() < 1e-7 * W
-            assert np.allclose(gen[6:], tau[k], atol=1e-7 * W)
-            checked += 1
-    assert checked >= 20
+    assert loaded_samples_obeying_the_urdf(solved[1]) >= 20
 
 
 @pytest.mark.slow

@@ -8,7 +8,7 @@ import pytest
 from runpredict.cli import main as cli_main
 from solver.problem import RunningProblem, SolverOptions
 from solver.solve import STAGE2_NEAR_BW_M, solve
-from conftest import result_generalized_forces
+from conftest import loaded_samples_obeying_the_urdf, result_generalized_forces
 
 
 @pytest.fixture(scope="module")
@@ -242,15 +242,7 @@ def test_two_runners_who_differ_only_in_mass_run_the_same_gait_with_torques_in_p
                                atol=1e-12 * 9.81 * heavy["model"]["total_mass_kg"])
     assert heavy["checks"]["peak_joint_torque_nm_per_kg"] == pytest.approx(
         light["checks"]["peak_joint_torque_nm_per_kg"], rel=1e-12)
-    W = 9.81 * heavy["model"]["total_mass_kg"]
-    tau = np.array(b["tau"])
-    checked = 0
-    for k, loaded, gen in result_generalized_forces(heavy):
-        if loaded:
-            assert np.abs(gen[:6]).max() < 1e-7 * W
-            assert np.allclose(gen[6:], tau[k], atol=1e-7 * W)
-            checked += 1
-    assert checked >= 10
+    assert loaded_samples_obeying_the_urdf(heavy) >= 10
 
 
 @pytest.mark.slow
