@@ -428,8 +428,10 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop,
                     alpha_for_y=SPRING_ALPHA_FOR_Y, swing_clearance_m=SWING_CLEARANCE_PATH, n_support_nodes=nodes0,
                     support_nodes_on_knots=knots0, path_max_iter=path_max_iter)
     n0 = s0.iterations
-    left = o.max_wall_time_s - (time.perf_counter() - t0)
-    if left <= 1.0 or n0 >= o.max_iter:   # the budget is for both stages: the path's iterate is no answer
+
+    def left():   # wall time left of the budget for all stages
+        return o.max_wall_time_s - (time.perf_counter() - t0)
+    if left() <= 1.0 or n0 >= o.max_iter:   # the budget is for both stages: the path's iterate is no answer
         st = "Maximum_Iterations_Exceeded" if n0 >= o.max_iter else "Maximum_WallTime_Exceeded"
         s0.data["solver"].update(success=False, status=st, stages=[stage1])
         s0.success, s0.status = False, st
@@ -438,9 +440,8 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop,
     reuse = tr0 if (nodes0, knots0) == (o.n_support_nodes, o.support_nodes_on_knots) else None
 
     def stage2(start: dict, n_before: int, cap: int, reported: int):
-        left = o.max_wall_time_s - (time.perf_counter() - t0)
         p1 = problem.model_copy(update={"options": o.model_copy(update={
-            "max_wall_time_s": left, "max_iter": min(o.max_iter - n_before, cap)})})
+            "max_wall_time_s": left(), "max_iter": min(o.max_iter - n_before, cap)})})
         # progress numbers continue after the last one reported (each stage reports its iteration 0 too)
         s = _solve_once(p1, _after(progress, reported), s0.data, should_stop, reuse=reuse,
                         ipopt={**ipopt, **{f"ipopt.{k}": v for k, v in start.items()}})[0]
@@ -452,8 +453,7 @@ def _solve_spring_continuation(problem: RunningProblem, progress, should_stop,
                                                                                          "constant"))
     s1, st2 = stage2(SPRING_STAGE2_START, n0, SPRING_STAGE2_START_MAX_ITER, n0)
     n1 = n0 + s1.iterations
-    stalled = (not s1.success and s1.status == "Maximum_Iterations_Exceeded" and n1 < o.max_iter
-               and o.max_wall_time_s - (time.perf_counter() - t0) > 1.0)
+    stalled = s1.status == "Maximum_Iterations_Exceeded" and n1 < o.max_iter and left() > 1.0
     if not stalled:
         return _chained(problem, s1, s0, s1, stages=[stage1, st2])
     s2, st3 = stage2({}, n1, o.max_iter, n1 + 1)    # Ipopt's own start, the rest of the budget
@@ -641,7 +641,6 @@ def _warm_vector(tr: Transcription, previous: dict) -> np.ndarray:
 def _result(tr: Transcription, x: np.ndarray, problem: RunningProblem) -> dict:
     sk, gr = tr.sk, tr.grid
     X = ca.DM(x)
-    Ps, Pf, prm = tr.unpack(X)
     t = gr.t
     in_sup = gr.sample_in_support
     t_sup, t_fl = t[in_sup], t[~in_sup]
